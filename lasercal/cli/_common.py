@@ -1,0 +1,113 @@
+"""What every command shares: one-line errors, progress bars, JSON output, quiet mode."""
+
+from __future__ import annotations
+
+import json
+import sys
+import warnings
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from typing import Any, NoReturn, TypeVar
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+__all__ = ["console", "die", "emit_json", "err_console", "progress", "report_warnings"]
+
+T = TypeVar("T")
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def die(err: BaseException | str, code: int = 2) -> NoReturn:
+    """Print one line on stderr and exit with ``code``; never a traceback.
+
+    Parameters
+    ----------
+    err : exception or str
+        The message (an exception's text is used as it is: lasercal's errors name the file).
+    code : int
+        Exit code.
+    """
+    text = " ".join(str(err).split())
+    err_console.print(f"[bold red]error:[/] {text}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def emit_json(obj: Any) -> None:
+    """Write ``obj`` as JSON on stdout (for ``--json``), numpy values converted.
+
+    Parameters
+    ----------
+    obj : JSON-able object (numpy scalars and arrays allowed)
+    """
+    sys.stdout.write(json.dumps(obj, default=_json_default, indent=2) + "\n")
+
+
+def _json_default(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    return str(o)
+
+
+def progress(items: Iterable[T], *, total: int | None, label: str, quiet: bool) -> Iterator[T]:
+    """Iterate with a rich progress bar on stderr (none when ``quiet``).
+
+    Parameters
+    ----------
+    items : iterable
+    total : int or None
+        Number of items, if known.
+    label : str
+        Shown before the bar.
+    quiet : bool
+        No bar at all.
+
+    Yields
+    ------
+    The items of ``items``.
+    """
+    if quiet:
+        yield from items
+        return
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeRemainingColumn())
+    with Progress(*columns, console=err_console, transient=True) as bar:
+        task = bar.add_task(label, total=total)
+        for item in items:
+            yield item
+            bar.advance(task)
+
+
+@contextmanager
+def report_warnings(*, quiet: bool) -> Iterator[list[str]]:
+    """Collect the library's warnings during a command and print each as one line on stderr.
+
+    Parameters
+    ----------
+    quiet : bool
+        Collect without printing.
+
+    Yields
+    ------
+    list of str
+        The warning messages, for the command's summary or JSON.
+    """
+    messages: list[str] = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield messages
+        finally:
+            for w in caught:
+                text = " ".join(str(w.message).split())
+                messages.append(text)
+                if not quiet:
+                    err_console.print(f"[yellow]warning:[/] {text}", highlight=False,
+                                      soft_wrap=True)

@@ -1,0 +1,45 @@
+"""Errors and warnings raised by lasercal.
+
+Every error a user can cause derives from :class:`LasercalError`, so the CLI can turn it into one
+line on stderr and a non-zero exit. Errors about bad arguments also derive from ``ValueError``.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DegenerateGeometryError",
+    "InputImageError",
+    "LasercalError",
+    "LasercalWarning",
+    "PoseFileError",
+    "RigFileError",
+    "WorldFileError",
+]
+
+
+class LasercalError(Exception):
+    """Base class of every error lasercal raises on purpose."""
+
+
+class RigFileError(LasercalError, ValueError):
+    """A rig file is missing, unreadable, or has a missing or malformed key."""
+
+
+class WorldFileError(LasercalError, ValueError):
+    """A world or scene file is missing, unreadable, or has a missing or malformed field."""
+
+
+class PoseFileError(LasercalError, ValueError):
+    """A pose file is missing, unreadable, or malformed."""
+
+
+class InputImageError(LasercalError, ValueError):
+    """Input images are missing, unreadable, of mixed sizes, or too few to use."""
+
+
+class DegenerateGeometryError(LasercalError, ValueError):
+    """The data cannot determine what was asked (for example stripe points that span no plane)."""
+
+
+class LasercalWarning(UserWarning):
+    """A recoverable problem: a skipped file, a weak fit, a narrow range of poses."""
