@@ -29,7 +29,8 @@ def test_round_trip(tmp_path):
     rig = _rig()
     rigfile.save(path, rig)
     back = rigfile.load(path)
-    assert np.allclose(back.camera.K, rig.camera.K) and np.allclose(back.camera.dist, rig.camera.dist)
+    assert np.allclose(back.camera.K, rig.camera.K)
+    assert np.allclose(back.camera.dist, rig.camera.dist)
     assert back.camera.name == "front" and (back.camera.width, back.camera.height) == (640, 480)
     assert np.allclose(back.laser.n, rig.laser.n, atol=1e-15)
     assert np.isclose(back.laser.k, rig.laser.k, atol=1e-15)
@@ -84,7 +85,8 @@ def _break(y, key):
     ("camera_matrix", None, "camera_matrix is missing"),
     ("camera_matrix.rows", 2, "camera_matrix is 2x3, expected 3x3"),
     ("camera_matrix.data", [1, 2, 3], "camera_matrix.data has 3 values, expected 9"),
-    ("distortion_coefficients.data", [0.1, "x", 0, 0, 0], "distortion_coefficients.data has a value"),
+    ("distortion_coefficients.data", [0.1, "x", 0, 0, 0],
+     "distortion_coefficients.data has a value"),
     ("laser_plane.normal", [0.0, 1.0], "laser_plane.normal has 2 values, expected 3"),
     ("laser_plane.normal", [0.0, 0.0, 0.0], "laser_plane.normal is zero"),
     ("laser_plane.normal", [0.0, float("nan"), 1.0], "laser_plane.normal has a value that is not"),
