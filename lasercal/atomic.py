@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -30,10 +30,10 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         Where to write.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}",
-                               dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
+    # Not tempfile.mkstemp: its files are mode 0600, and the renamed output should get the
+    # permissions the user's umask gives any new file. Exclusive creation keeps names unique.
+    tmp_path = path.with_name(f".{path.stem}.{uuid.uuid4().hex[:12]}.tmp{path.suffix}")
+    tmp_path.open("xb").close()
     try:
         yield tmp_path
         os.replace(tmp_path, path)
