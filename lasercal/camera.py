@@ -213,7 +213,7 @@ class Camera:
         """
         uv = _as_points(uv, "uv", 2)
         target = np.column_stack([(uv[:, 0] - self.cx) / self.fx, (uv[:, 1] - self.cy) / self.fy])
-        if not np.any(self.dist):
+        if not np.any(self.dist) or target.shape[0] == 0:
             return target
         xy = target.copy()
         for _ in range(iterations):

@@ -61,3 +61,9 @@ def test_project_refuses_points_behind_and_masked_variant_masks_them():
 def test_bad_camera_is_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Camera(**kwargs)
+
+
+def test_empty_input_gives_empty_output():
+    cam = Camera.ideal(640, 480, 600.0, dist=STRONG_BARREL)
+    assert cam.rays(np.zeros((0, 2))).shape == (0, 3)
+    assert cam.project(np.zeros((0, 3))).shape == (0, 2)

@@ -1,0 +1,293 @@
+"""Checkerboard detection: inner corners to sub-pixel accuracy, in one consistent order.
+
+The classic detector (``cv2.findChessboardCorners``) finds the board; ``cv2.cornerSubPix`` then
+refines each corner in a window sized from the local corner spacing. OpenCV's customary 11x11
+half-window reaches the neighbouring corners of a small board and drags edge corners by pixels;
+a half-window near a quarter of the spacing does not. The sector-based detector
+(``cv2.findChessboardCornersSB``) is an option, or the fallback when the classic one fails.
+
+Corners come back in the order of :meth:`lasercal.scene.Checkerboard.corners_board` (row by row,
+x fastest, frame B: origin at the first inner corner, z into the board), whatever order OpenCV
+chose: the board is always seen from its printed side, which fixes the handedness, and the
+colour of the squares fixes the 180 degree ambiguity when ``cols + rows`` is odd.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from lasercal.scene import Checkerboard
+
+__all__ = ["BoardConfig", "BoardDetection", "alternative_board_sizes", "detect_board", "to_gray"]
+
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
+
+
+@dataclass(frozen=True)
+class BoardConfig:
+    """Tunables of :func:`detect_board`.
+
+    Parameters
+    ----------
+    detector : {"auto", "classic", "sb"}
+        ``classic``: ``findChessboardCorners`` + ``cornerSubPix``; ``sb``: the sector-based
+        detector; ``auto``: classic, then sector-based where the classic one fails.
+    subpix_fraction : float
+        Half-width of the ``cornerSubPix`` window as a fraction of each corner's distance to its
+        nearest grid neighbour. 0.25 to 0.3 minimise the RMS on OpenCV's real sample views and on
+        0.4 and above reach the neighbouring corners.
+    subpix_half_px : int or None
+        Fixed half-width for every corner instead (OpenCV's tutorials use 11).
+    min_half_px : int
+        Smallest half-width (2 px: below it JPEG noise dominates).
+    detect_max_side_px : int
+        Larger images are searched at reduced size; corners are refined at full size.
+    """
+
+    detector: Literal["auto", "classic", "sb"] = "auto"
+    subpix_fraction: float = 0.3
+    subpix_half_px: int | None = None
+    min_half_px: int = 2
+    detect_max_side_px: int = 1600
+
+    def __post_init__(self) -> None:
+        if self.detector not in ("auto", "classic", "sb"):
+            raise ValueError(f"detector: expected auto, classic or sb, got {self.detector!r}")
+        if not 0.05 <= self.subpix_fraction <= 0.5:
+            raise ValueError(f"subpix_fraction: expected 0.05..0.5, got {self.subpix_fraction}")
+        if self.subpix_half_px is not None and self.subpix_half_px < 1:
+            raise ValueError(f"subpix_half_px: expected >= 1, got {self.subpix_half_px}")
+
+    def key(self) -> str:
+        """Short text identifying the settings that change detected corners (for caches)."""
+        half = self.subpix_half_px if self.subpix_half_px is not None else self.subpix_fraction
+        return f"{self.detector}-{half}-{self.min_half_px}-{self.detect_max_side_px}"
+
+
+@dataclass(frozen=True)
+class BoardDetection:
+    """Inner corners found in one image.
+
+    Attributes
+    ----------
+    corners_uv : (N, 2) float array, pixels
+        Corners in the order of ``Checkerboard.corners_board()``.
+    method : str
+        ``classic`` or ``sb``.
+    half_window_px : (N,) int array
+        ``cornerSubPix`` half-width used per corner (0 for the sector-based detector).
+    """
+
+    corners_uv: NDArray[np.float64]
+    method: str
+    half_window_px: NDArray[np.int_]
+
+
+def to_gray(image: NDArray[np.generic]) -> NDArray[np.uint8]:
+    """8-bit gray version of a gray, RGB(A) or 16-bit image.
+
+    Parameters
+    ----------
+    image : (H, W), (H, W, 1), (H, W, 3) or (H, W, 4) array
+        Channel order does not matter much for a black-and-white board (RGB weights assumed).
+
+    Returns
+    -------
+    (H, W) uint8 array
+
+    Raises
+    ------
+    ValueError
+        If the array is not an image.
+    """
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim == 3 and img.shape[2] in (3, 4):
+        img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_RGB2GRAY)
+    if img.ndim != 2 or min(img.shape) < 8:
+        raise ValueError(f"image: expected (H, W) or (H, W, 3), got shape {np.shape(image)}")
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        scale = 255.0 if img.max() <= 1 else 1.0  # floats in 0..1, else already 0..255
+        img = np.clip(np.asarray(img, dtype=np.float64) * scale, 0, 255).astype(np.uint8)
+    return img
+
+
+def detect_board(
+    image: NDArray[np.generic], board: Checkerboard, *, config: BoardConfig | None = None
+) -> BoardDetection | None:
+    """Find a checkerboard's inner corners in an image.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array
+        Gray or colour image.
+    board : Checkerboard
+        ``cols x rows`` inner corners (not squares).
+    config : BoardConfig, optional
+
+    Returns
+    -------
+    BoardDetection or None
+        None where the whole board is not found.
+
+    Examples
+    --------
+    >>> detect_board(np.full((48, 64), 128, np.uint8), Checkerboard(4, 3)) is None
+    True
+    """
+    config = config or BoardConfig()
+    gray = to_gray(image)
+    pattern = (board.cols, board.rows)
+    corners = None
+    method = "classic"
+    if config.detector in ("auto", "classic"):
+        corners = _find_classic(gray, pattern, config.detect_max_side_px)
+    if corners is None and config.detector in ("auto", "sb"):
+        corners, method = _find_sb(gray, pattern), "sb"
+    if corners is None:
+        return None
+    corners = _canonical_order(corners, board, gray)
+    if method == "sb":
+        return BoardDetection(corners, method, np.zeros(len(corners), dtype=int))
+    half = _half_windows(corners, board, config)
+    return BoardDetection(_refine(gray, corners, half), method, half)
+
+
+def alternative_board_sizes(
+    image: NDArray[np.generic], board: Checkerboard
+) -> list[tuple[int, int]]:
+    """Board sizes near ``board`` (swapped, +-1 corner) that the classic detector finds.
+
+    Used for the hint when no board of the requested size is found anywhere: most often
+    squares were counted instead of inner corners.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array
+    board : Checkerboard
+
+    Returns
+    -------
+    list of (cols, rows)
+    """
+    gray = to_gray(image)
+    c, r = board.cols, board.rows
+    candidates = {(c - 1, r - 1), (c + 1, r + 1), (c - 1, r), (c, r - 1), (r, c), (r - 1, c - 1)}
+    candidates.discard((c, r))
+    found = []
+    for size in sorted(s for s in candidates if min(s) >= 2):
+        flags = _CLASSIC_FLAGS | cv2.CALIB_CB_FAST_CHECK
+        ok, _ = cv2.findChessboardCorners(gray, size, flags=flags)
+        if ok:
+            found.append(size)
+    return found
+
+
+_CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+
+
+def _find_classic(
+    gray: NDArray[np.uint8], pattern: tuple[int, int], max_side: int
+) -> NDArray[np.float64] | None:
+    scale = min(1.0, max_side / max(gray.shape))
+    small = gray if scale == 1.0 else cv2.resize(gray, None, fx=scale, fy=scale,
+                                                 interpolation=cv2.INTER_AREA)
+    ok, corners = cv2.findChessboardCorners(small, pattern, flags=_CLASSIC_FLAGS)
+    if not ok or corners is None:
+        return None
+    # resize maps pixel centres: u_full = (u_small + 0.5) / scale - 0.5
+    return (corners.reshape(-1, 2).astype(np.float64) + 0.5) / scale - 0.5
+
+
+def _find_sb(gray: NDArray[np.uint8], pattern: tuple[int, int]) -> NDArray[np.float64] | None:
+    ok, corners = cv2.findChessboardCornersSB(gray, pattern, flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
+    if not ok or corners is None:
+        return None
+    return corners.reshape(-1, 2).astype(np.float64)
+
+
+def _grid_neighbour_distance(corners: NDArray[np.float64], board: Checkerboard) -> NDArray:
+    """Distance from each corner to its nearest grid neighbour, pixels, (N,)."""
+    g = corners.reshape(board.rows, board.cols, 2)
+    near = np.full((board.rows, board.cols), np.inf)
+    dx = np.linalg.norm(np.diff(g, axis=1), axis=2)
+    dy = np.linalg.norm(np.diff(g, axis=0), axis=2)
+    near[:, :-1] = np.minimum(near[:, :-1], dx)
+    near[:, 1:] = np.minimum(near[:, 1:], dx)
+    near[:-1, :] = np.minimum(near[:-1, :], dy)
+    near[1:, :] = np.minimum(near[1:, :], dy)
+    return near.ravel()
+
+
+def _half_windows(
+    corners: NDArray[np.float64], board: Checkerboard, config: BoardConfig
+) -> NDArray[np.int_]:
+    if config.subpix_half_px is not None:
+        return np.full(len(corners), config.subpix_half_px, dtype=int)
+    spacing = _grid_neighbour_distance(corners, board)
+    half = np.round(config.subpix_fraction * spacing)
+    return np.maximum(half, config.min_half_px).astype(int)
+
+
+def _refine(
+    gray: NDArray[np.uint8], corners: NDArray[np.float64], half: NDArray[np.int_]
+) -> NDArray[np.float64]:
+    """``cornerSubPix`` per group of corners sharing a half-window (a handful of calls)."""
+    out = corners.astype(np.float32)
+    for h in np.unique(half):
+        sel = half == h
+        pts = np.ascontiguousarray(out[sel].reshape(-1, 1, 2))
+        out[sel] = cv2.cornerSubPix(gray, pts, (int(h), int(h)), (-1, -1),
+                                    _SUBPIX_CRITERIA).reshape(-1, 2)
+    return out.astype(np.float64)
+
+
+def _canonical_order(
+    corners: NDArray[np.float64], board: Checkerboard, gray: NDArray[np.uint8]
+) -> NDArray[np.float64]:
+    """Reorder detected corners to ``Checkerboard.corners_board()`` order.
+
+    Keeps the re-orderings of the grid whose x and y axes have the board's handedness in the
+    image (printed side towards the camera), then the one whose square between corners 0, 1,
+    ``cols`` and ``cols + 1`` is dark (as in ``Checkerboard.albedo_at``); ties (``cols + rows``
+    even) go to the candidate whose first corner is nearest the image's top-left.
+    """
+    g = corners.reshape(board.rows, board.cols, 2)
+    cands = [g, g[::-1, ::-1], g[:, ::-1], g[::-1, :]]
+    if board.cols == board.rows:
+        cands += [c.transpose(1, 0, 2) for c in cands]
+    blurred = cv2.GaussianBlur(gray, (0, 0), 1.0).astype(np.float64)
+    best, best_key = g, None
+    for c in cands:
+        x_dir = (c[:, -1] - c[:, 0]).mean(axis=0)
+        y_dir = (c[-1, :] - c[0, :]).mean(axis=0)
+        if x_dir[0] * y_dir[1] - x_dir[1] * y_dir[0] <= 0:
+            continue
+        key = (round(_parity_contrast(c, blurred), 1), float(c[0, 0].sum()))
+        if best_key is None or key < best_key:
+            best, best_key = c, key
+    return best.reshape(-1, 2).copy()
+
+
+def _parity_contrast(grid: NDArray[np.float64], img: NDArray[np.float64]) -> float:
+    """Mean intensity of even-parity squares minus odd ones, in units of the overall contrast."""
+    centres = (grid[:-1, :-1] + grid[1:, 1:] + grid[:-1, 1:] + grid[1:, :-1]) / 4
+    j, i = np.meshgrid(np.arange(centres.shape[0]), np.arange(centres.shape[1]), indexing="ij")
+    u = np.clip(np.round(centres[..., 0]).astype(int), 0, img.shape[1] - 1)
+    v = np.clip(np.round(centres[..., 1]).astype(int), 0, img.shape[0] - 1)
+    vals = img[v, u]
+    even = (i + j) % 2 == 0
+    spread = max(float(vals.max() - vals.min()), 1.0)
+    if even.all() or not even.any():
+        return 0.0
+    diff = float(vals[even].mean() - vals[~even].mean()) / spread
+    # sign only: dark even squares give -1, the 180-degree flip +1, symmetric boards 0 for both
+    return float(np.sign(diff)) if abs(diff) > 0.25 else 0.0

@@ -1,0 +1,157 @@
+"""``lasercal calibrate``: camera intrinsics and/or the laser plane, written to a rig file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+__all__ = ["calibrate"]
+
+_BOARD_HELP = ("Board size as COLSxROWS INNER corners (where four squares meet), not squares: "
+               "a board of 10x7 squares is 9x6.")
+
+
+def calibrate(
+    checkerboard: Annotated[list[str] | None, typer.Option(
+        "--checkerboard", "-c", help="Checkerboard views: a folder, a quoted glob ('imgs/*.png') "
+        "or files; repeatable. PNG/JPEG, gray or colour.")] = None,
+    board: Annotated[str, typer.Option(help=_BOARD_HELP)] = "9x6",
+    square: Annotated[float, typer.Option(min=1e-4, help="Square side in metres.")] = 0.025,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Rig file to write.")] = Path("rig.yaml"),
+    report: Annotated[Path | None, typer.Option(
+        help="Folder for the report: per-view error, residuals and coverage PNGs, "
+        "summary.json (and the corner cache).")] = None,
+    camera: Annotated[Path | None, typer.Option(
+        exists=True, dir_okay=False, help="Reuse the intrinsics of this rig file "
+        "(laser-only runs).")] = None,
+    stripes: Annotated[list[str] | None, typer.Option(
+        help="Laser stripe images on the board (folder, glob or files; repeatable).")] = None,
+    known_distances: Annotated[Path | None, typer.Option(
+        exists=True, dir_okay=False, help="Stripe rows at hand-measured distances (YAML), "
+        "instead of --stripes.")] = None,
+    detector: Annotated[str, typer.Option(
+        help="Corner detector: auto (classic, sector-based where it fails), classic or sb.")
+    ] = "auto",
+    free_k3: Annotated[bool, typer.Option(
+        "--free-k3", help="Estimate k3 too (fixed at 0 by default: ordinary lenses do not "
+        "determine it).")] = False,
+    rational: Annotated[bool, typer.Option(
+        "--rational", help="OpenCV's rational distortion model (k1..k6), for wide lenses.")
+    ] = False,
+    reject: Annotated[bool, typer.Option(
+        "--reject/--no-reject", help="Drop outlier corners and views (each one reported).")
+    ] = True,
+    cache: Annotated[bool, typer.Option(
+        "--cache/--no-cache", help="Cache detected corners (in --report, else beside the "
+        "images) so a re-run with other solver options does not detect again.")] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
+    ] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Estimate the camera intrinsics (and the laser plane) and write the rig file.
+
+    Example: lasercal calibrate -c 'views/*.png' --board 9x6 --square 0.025 -o rig.yaml
+    --report report/
+    """
+    import cv2
+
+    from lasercal import calibration, rigfile
+    from lasercal.board import BoardConfig
+    from lasercal.cli._common import die, emit_json, progress, report_warnings
+    from lasercal.errors import InputImageError, LasercalError
+    from lasercal.intrinsics import IntrinsicsConfig
+
+    silent = quiet or json_out
+    written: list[Path] = []
+    if detector not in ("auto", "classic", "sb"):
+        die(f"--detector {detector!r}: expected auto, classic or sb")
+    try:
+        if not out.parent.exists():
+            raise InputImageError(f"{out}: folder {out.parent} does not exist")
+        with report_warnings(quiet=silent) as messages:
+            result = calibration.run(
+                board=calibration.parse_board(board, square), checkerboard=checkerboard,
+                camera=camera, stripes=stripes, known_distances=known_distances, report=report,
+                cache="auto" if cache else None,
+                board_config=BoardConfig(detector=detector),  # type: ignore[arg-type]
+                intrinsics_config=IntrinsicsConfig(fix_k3=not free_k3, rational=rational,
+                                                   reject_outliers=reject),
+                progress=lambda items, total: progress(items, total=total, quiet=silent,
+                                                       label="detecting corners"))
+            if report is not None:
+                written = calibration.write_report(result, report)
+            if result.rig is not None:
+                rigfile.save(out, result.rig)
+    except LasercalError as err:
+        die(err)
+    except OSError as err:
+        die(f"{err.filename or out}: {err.strerror or err}")
+    except cv2.error as err:
+        die(f"OpenCV failed: {str(err).strip().splitlines()[-1]}")
+    if json_out:
+        emit_json({"summary": result.summary, "warnings": messages,
+                   "rig": None if result.rig is None else str(out),
+                   "report": [str(p) for p in written]})
+    elif not quiet:
+        _print_summary(result.summary, None if result.rig is None else out, report)
+
+
+def _print_summary(summary: dict[str, Any], out: Path | None, report: Path | None) -> None:
+    from rich.table import Table
+
+    from lasercal.cli._common import console
+
+    table = Table(title="lasercal calibrate", show_header=True, header_style="bold")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    table.add_column("1-sigma", justify="right")
+    for row in _camera_rows(summary.get("camera")) + _laser_rows(summary.get("laser")):
+        table.add_row(*row)
+    console.print(table)
+    if out is not None:
+        console.print(f"rig written to {out}")
+    if report is not None:
+        console.print(f"report in {report}")
+
+
+def _camera_rows(cam: dict[str, Any] | None) -> list[tuple[str, str, str]]:
+    if not cam:
+        return []
+    if cam.get("reused"):
+        return [("intrinsics", "reused from --camera", "")]
+    std = cam["std"]
+    rows = [("views used", f"{cam['n_views']} of {cam['n_images']}", ""),
+            ("RMS reprojection error", f"{cam['rms_px']:.3f} px", "")]
+    for name, value in cam["intrinsics"].items():
+        sigma = f"{std[name]:.3g}" if name in std else "fixed"
+        rows.append((name, f"{value:.4f}" if name[0] in "fc" else f"{value:.5f}", sigma))
+    cv, exp = cam.get("cross_validation_px"), cam.get("cross_validation_expected_px")
+    if cv is not None:
+        rows.append(("cross-validation (halves)", f"{cv:.3f} px", f"noise predicts {exp:.3f}"))
+    worst = max(cam["per_view_rms_px"].items(), key=lambda kv: kv[1])
+    rows.append(("worst view", f"{worst[0]} {worst[1]:.3f} px", ""))
+    for d in cam["dropped"]:
+        rows.append((f"dropped {d['what']}", f"{d['view']} ({d['n']})", d["reason"]))
+    for s in cam["skipped_images"]:
+        rows.append(("skipped image", s["file"], s["reason"]))
+    return rows
+
+
+def _laser_rows(las: dict[str, Any] | None) -> list[tuple[str, str, str]]:
+    if not las:
+        return []
+    std = las.get("std", {})
+    rows = []
+    for key, unit, scale in (("tilt_deg", "deg", 1.0), ("baseline_m", "mm", 1e3),
+                             ("roll_deg", "deg", 1.0), ("v0_px", "px", 1.0),
+                             ("b_px_m", "px m", 1.0), ("rms_mm", "mm", 1.0),
+                             ("max_mm", "mm", 1.0), ("loo_miss_px", "px", 1.0)):
+        if isinstance(las.get(key), (int, float)):
+            sig = std.get(key)
+            rows.append((f"laser {key.rsplit('_', 1)[0]}", f"{las[key] * scale:.3f} {unit}",
+                         "" if sig is None else f"{sig * scale:.3g}"))
+    for file, reason in las.get("skipped", []):
+        rows.append(("skipped stripe image", Path(file).name, reason))
+    return rows

@@ -1,0 +1,50 @@
+"""``lasercal render``: a seeded, deterministic data set (images + truth) from a spec file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["render"]
+
+
+def render(
+    spec: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
+                                         help="Data-set spec (YAML), e.g. calib_data/spec.yaml.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("rendered"),
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
+                     ] = False,
+    json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Render checkerboard views, laser off/on pairs and a robot's sequence, with their truth.
+
+    Example: lasercal render calib_data/spec.yaml -o calib_data
+    """
+    from lasercal.cli._common import console, die, emit_json, progress, report_warnings
+    from lasercal.datasets import load_spec, render_dataset
+    from lasercal.errors import LasercalError
+
+    try:
+        parsed = load_spec(spec)
+        total = parsed.n_views + parsed.n_stripe_poses + parsed.n_frames
+        ticks = iter(progress(range(total), total=total, label="rendering", quiet=quiet or json))
+        with report_warnings(quiet=quiet) as warned:
+            summary = render_dataset(parsed, out, on_image=lambda: next(ticks, None))
+        for _ in ticks:  # close the progress bar
+            pass
+    except LasercalError as err:
+        die(err)
+    except OSError as err:
+        die(f"{out}: cannot write the data set ({err})")
+    result = {"out": str(summary.out), "checkerboard_views": summary.n_views,
+              "stripe_pairs": summary.n_stripe_pairs, "sequence_frames": summary.n_frames,
+              "files": len(summary.files), "megabytes": round(summary.bytes_written / 1e6, 2),
+              "warnings": warned}
+    if json:
+        emit_json(result)
+    elif not quiet:
+        console.print(f"wrote {result['files']} files ({result['megabytes']} MB) to {out}: "
+                      f"{summary.n_views} checkerboard views, {summary.n_stripe_pairs} laser "
+                      f"off/on pairs, {summary.n_frames} sequence frames, truth in each folder")
