@@ -1,0 +1,87 @@
+"""``lasercal reconstruct``: stripe images or video -> 3-D points, local maps, fused map, grid."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["reconstruct"]
+
+
+def reconstruct(
+    inputs: Annotated[list[str], typer.Argument(
+        help="Laser images: files, folders, quoted globs ('run/*.png') or video files.")],
+    calib: Annotated[Path, typer.Option(
+        "--calib", exists=True, dir_okay=False, help="Rig file from lasercal calibrate.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("recon"),
+    poses: Annotated[Path | None, typer.Option(
+        exists=True, dir_okay=False, help="Robot poses, CSV frame,t,x,y,theta (frame = input "
+        "order). Without: every frame at the identity pose (a static sensor).")] = None,
+    preset: Annotated[str, typer.Option(help="Stripe detector: default, fast or paper.")
+    ] = "default",
+    twin_on: Annotated[str | None, typer.Option(
+        help="Stem suffix of laser-on frames, e.g. _on (with --twin-off: subtract the laser-off "
+        "twin).")] = None,
+    twin_off: Annotated[str | None, typer.Option(help="Stem suffix of laser-off frames, e.g. _off.")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
+    ] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Reconstruct every frame and write points.ply, frames.jsonl, map.ply/.pcd, occupancy, plot.
+
+    Example: lasercal reconstruct 'run/*.png' --calib rig.yaml -o recon/ --poses poses.csv
+    """
+    from lasercal import rigfile
+    from lasercal.cli._common import die, emit_json, progress, report_warnings
+    from lasercal.errors import LasercalError
+    from lasercal.poses import read_poses
+    from lasercal.reconstruct import ReconstructConfig, iter_frames, write_outputs
+    from lasercal.reconstruct import reconstruct as run
+
+    silent = quiet or json_out
+    if (twin_on is None) != (twin_off is None):
+        die("--twin-on and --twin-off: give both (for example --twin-on _on --twin-off _off)")
+    try:
+        config = ReconstructConfig(preset=preset)
+        rig = rigfile.load(calib)
+        if rig.laser is None:
+            raise LasercalError(f"{calib}: the rig has no laser plane (camera only); run "
+                                "lasercal calibrate --stripes ... to calibrate the laser first")
+        pose_table = None if poses is None else read_poses(poses)
+        twin = None if twin_on is None else (twin_on, twin_off)
+        with report_warnings(quiet=silent) as messages:
+            frames = progress(iter_frames(inputs, twin=twin), total=None, label="reconstruct",
+                              quiet=silent)
+            rec = run(frames, rig, poses=pose_table, config=config)
+            files = write_outputs(out, rec)
+    except (LasercalError, ValueError, OSError) as err:
+        die(err)
+    summary = rec.summary() | {"out": str(out), "files": [str(f) for f in files],
+                               "warnings": messages}
+    if json_out:
+        emit_json(summary)
+    elif not quiet:
+        _table(summary)
+
+
+def _table(summary: dict) -> None:
+    from rich.table import Table
+
+    from lasercal.cli._common import console
+
+    t = Table(title="lasercal reconstruct", show_header=False)
+    t.add_column("what")
+    t.add_column("value", justify="right")
+    mean = summary["mean_time_ms"]
+    for k, v in (("frames", summary["frames"]), ("skipped (unreadable)", summary["skipped"]),
+                 ("3-D points", summary["points"]),
+                 ("obstacles (all frames)", summary["obstacles"]),
+                 ("fused map points", summary["map_points"]),
+                 ("mean time per frame", "-" if mean is None else f"{mean:.2f} ms"),
+                 ("poses", "from file" if summary["poses"] else "identity (none given)"),
+                 ("output", summary["out"])):
+        t.add_row(k, str(v))
+    console.print(t)
