@@ -3,7 +3,7 @@
 # (deterministic: fixed seed; ~3 minutes on one core). Layout and truth format: docs/renderer.md.
 # The rig is deliberately unlike any test's defaults: off-centre principal point, fx != fy,
 # visible barrel distortion (k1 = -0.21) with some tangential terms, a 7 deg sheet 48 mm below
-# the camera with 0.7 deg of roll, and the renderer's default sensor tilt (not in the model).
+# the camera with 0.7 deg of roll, and a 0.05 px radial ripple that the camera model lacks.
 format_version: 1
 seed: 20261213
 camera:
@@ -28,7 +28,7 @@ board:
   rows: 6
   square_m: 0.025
   margin_m: 0.02
-render: {}              # the committed defaults (lasercal/render_config.py)
+render: {ripple_px: 0.05}   # the committed defaults plus the ripple the camera model lacks
 checkerboard:
   n_views: 20
   distance_m: [0.35, 0.7]

@@ -82,6 +82,10 @@ class RenderConfig:
         (``rho = |((u - cx)/fx, (v - cy)/fy)|``), applied after the lens distortion, like a
         lens's mid-spatial-frequency polishing error. No low-order polynomial absorbs it: it
         leaves its RMS (~0.7 ``ripple_px``) in the reprojection error and biases no parameter.
+        Off (0) in :data:`DEFAULT_RENDER`, whose targets speak of "the true rig", which must then
+        be exactly the camera model; :meth:`RenderConfig.unmodelled` turns it on (0.05 px) for
+        the sets that check how the solvers behave outside their model, and ``calib_data/``
+        carries it.
     sensor_tilt_deg : (2,) floats
         Tilt of the sensor about x and y (OpenCV's ``tauX, tauY``), a homography after the
         ripple. Off by default: a 5-term fit absorbs it almost exactly into ``cx, cy, p1, p2``
@@ -106,7 +110,7 @@ class RenderConfig:
     shadows: bool = True
     lit_threshold: float = 0.05
     band_sigmas: float = 2.5
-    ripple_px: float = 0.05
+    ripple_px: float = 0.0
     ripple_period: float = 0.12
     sensor_tilt_deg: tuple[float, float] = (0.0, 0.0)
 
@@ -136,6 +140,20 @@ class RenderConfig:
         RenderConfig
         """
         return replace(self, mode="fast", supersample=1, edge_supersample=1)
+
+    def unmodelled(self, ripple_px: float = 0.05) -> RenderConfig:
+        """The same look with the radial ripple the camera model lacks (see ``ripple_px``).
+
+        Parameters
+        ----------
+        ripple_px : float
+            Amplitude, pixels.
+
+        Returns
+        -------
+        RenderConfig
+        """
+        return replace(self, ripple_px=ripple_px)
 
     def noiseless(self) -> RenderConfig:
         """The same scene without sensor noise and speckle (blur and gamma kept).

@@ -198,17 +198,18 @@ def test_stripe_centroid_matches_truth_without_speckle(small_renderer):
 def test_ripple_is_a_distortion_the_camera_model_lacks(small_renderer):
     board = Checkerboard()
     T = fronto_board_pose(board, 0.4)
-    view = small_renderer.board_view(None, board, T, rng=0)
+    rippled = Renderer(small_renderer.camera, config=DEFAULT_RENDER.unmodelled())
+    view = rippled.board_view(None, board, T, rng=0)
     p = board.corners_board() @ T[:3, :3].T + T[:3, 3]
     model_uv = small_renderer.camera.project(p)
     shift = np.linalg.norm(view.corners_uv_true - model_uv, axis=1)
-    # the default ripple moves points by up to 0.05 px, never more
-    assert 0.02 < shift.max() <= DEFAULT_RENDER.ripple_px + 1e-9
+    # the ripple moves points by up to its amplitude (0.05 px), never more
+    assert 0.02 < shift.max() <= rippled.config.ripple_px + 1e-9
     # rays() inverts project() exactly
     uv = np.array([[3.0, 4.0], [160.2, 119.7], [310.0, 230.0]])
-    np.testing.assert_allclose(small_renderer.project(small_renderer.rays(uv))[0], uv, atol=1e-9)
-    plain = Renderer(small_renderer.camera, config=replace(DEFAULT_RENDER, ripple_px=0.0))
-    np.testing.assert_allclose(plain.project(p)[0], model_uv, atol=1e-9)
+    np.testing.assert_allclose(rippled.project(rippled.rays(uv))[0], uv, atol=1e-9)
+    # the defaults have no ripple: the true rig is exactly the camera model
+    np.testing.assert_allclose(small_renderer.project(p)[0], model_uv, atol=1e-9)
 
 
 def test_fan_limits_the_stripe(small_renderer):
