@@ -18,7 +18,7 @@ import logging
 import os
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -30,6 +30,7 @@ from lasercal.atomic import atomic_path, atomic_write_text
 from lasercal.board import BoardConfig, alternative_board_sizes, detect_board
 from lasercal.camera import Camera
 from lasercal.errors import InputImageError, LasercalWarning
+from lasercal.frames import Mount
 from lasercal.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_intrinsics
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
@@ -351,6 +352,7 @@ def run(
     intrinsics_config: IntrinsicsConfig | None = None,
     laser_config: Any = None,
     progress: Progress | None = None,
+    mount: Mount | None = None,
     rng: int | np.random.Generator | None = 0,
 ) -> CalibrationRun:
     """Calibrate what the inputs allow: intrinsics, then the laser plane.
@@ -377,6 +379,9 @@ def run(
     laser_config : LaserCalibConfig, optional
     progress : callable, optional
         ``progress(items, total)`` wrapping the detection loop.
+    mount : Mount, optional
+        Where the camera sits on the robot (measured, not calibrated); default: the reused
+        rig's mount, else :class:`~lasercal.frames.Mount`'s defaults.
     rng : int, Generator or None
         Seeds the laser fit's RANSAC.
 
@@ -414,15 +419,17 @@ def run(
         for msg in intr.warnings:
             warnings.warn(msg, LasercalWarning, stacklevel=2)
     cam = base.camera if base is not None else (intr.camera if intr is not None else None)
-    laser = _calibrate_laser(cam, board, stripes, known_distances, laser_config, rng)
+    laser = _calibrate_laser(cam, intr, board, stripes, known_distances, laser_config, rng)
     rig = _build_rig(base, intr, views, laser, cam, checkerboard, stripes, known_distances)
+    if rig is not None and mount is not None:
+        rig = replace(rig, mount=mount)
     return CalibrationRun(rig=rig, intrinsics=intr, views=views, laser=laser,
                           summary=_summary(intr, views, laser, base))
 
 
-def _calibrate_laser(cam: Camera | None, board: Checkerboard, stripes: PathSpec | None,
-                     known: str | os.PathLike[str] | None, config: Any,
-                     rng: int | np.random.Generator | None) -> Any:
+def _calibrate_laser(cam: Camera | None, intr: IntrinsicsResult | None, board: Checkerboard,
+                     stripes: PathSpec | None, known: str | os.PathLike[str] | None,
+                     config: Any, rng: int | np.random.Generator | None) -> Any:
     if stripes is not None and known is not None:
         raise InputImageError("--stripes and --known-distances both given; choose one laser "
                               "calibration")
@@ -431,7 +438,11 @@ def _calibrate_laser(cam: Camera | None, board: Checkerboard, stripes: PathSpec 
             raise InputImageError("--stripes needs intrinsics: add --checkerboard or --camera")
         from lasercal import laser_calibration
 
-        kwargs = {} if config is None else {"config": config}
+        kwargs: dict[str, Any] = {} if config is None else {"config": config}
+        if intr is not None:
+            # Intrinsics fitted in this run: their uncertainty widens the plane's (a cy error
+            # moves the tilt almost one for one).
+            kwargs.update(intrinsics_cov=intr.cov, intrinsics_names=intr.param_names)
         return laser_calibration.calibrate_laser(stripes, cam, board, rng=rng, **kwargs)
     if known is not None:
         from lasercal import known_distance
@@ -535,6 +546,8 @@ def write_report(result: CalibrationRun, folder: str | os.PathLike[str]) -> list
         atomic_write_text(written[0], json.dumps(result.summary, indent=2, default=_jsonable))
         if result.intrinsics is not None:
             written += _write_figures(result.intrinsics, folder)
+        if hasattr(result.laser, "residual_px"):
+            written += _write_laser_figures(result.laser, folder)
     except OSError as err:
         raise InputImageError(f"{folder}: cannot write the report ({err.strerror})") from None
     return written
@@ -551,19 +564,33 @@ def _jsonable(o: Any) -> Any:
 
 
 def _write_figures(intr: IntrinsicsResult, folder: Path) -> list[Path]:
+    from lasercal.plots import calibration as plots
+
+    return _save_figures(intr, folder, (("per_view_error.png", plots.plot_per_view_error, (7, 4)),
+                                        ("residuals.png", plots.plot_residuals, (8, 6)),
+                                        ("coverage.png", plots.plot_coverage, (8, 6))))
+
+
+def _write_laser_figures(laser: Any, folder: Path) -> list[Path]:
+    from lasercal.plots import laser as plots
+
+    return _save_figures(laser, folder,
+                         (("laser_residuals.png", plots.plot_stripe_residuals, (7, 4)),
+                          ("laser_loo_miss.png", plots.plot_loo_miss, (7, 4))))
+
+
+def _save_figures(result: Any, folder: Path, figures: Iterable[tuple[str, Callable[..., Any],
+                                                                     tuple[int, int]]]
+                  ) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    from lasercal.plots import calibration as plots
-
     out = []
-    for name, fn, size in (("per_view_error.png", plots.plot_per_view_error, (7, 4)),
-                           ("residuals.png", plots.plot_residuals, (8, 6)),
-                           ("coverage.png", plots.plot_coverage, (8, 6))):
+    for name, fn, size in figures:
         fig = Figure(figsize=size, layout="constrained")
-        fn(fig.add_subplot(), intr)
+        fn(fig.add_subplot(), result)
         with atomic_path(folder / name) as tmp:
             fig.savefig(tmp, dpi=100)
         out.append(folder / name)

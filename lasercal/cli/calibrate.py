@@ -46,6 +46,13 @@ def calibrate(
     cache: Annotated[bool, typer.Option(
         "--cache/--no-cache", help="Cache detected corners (in --report, else beside the "
         "images) so a re-run with other solver options does not detect again.")] = True,
+    mount_height: Annotated[float | None, typer.Option(
+        min=0.0, help="Camera height above the floor, metres (measured on the robot; "
+        "default 0.25, or the --camera rig's).")] = None,
+    mount_x: Annotated[float, typer.Option(
+        help="Camera's forward offset from the robot origin, metres.")] = 0.0,
+    mount_pitch: Annotated[float, typer.Option(
+        help="Camera pitch, degrees, positive looking down.")] = 0.0,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
     ] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
@@ -55,12 +62,15 @@ def calibrate(
     Example: lasercal calibrate -c 'views/*.png' --board 9x6 --square 0.025 -o rig.yaml
     --report report/
     """
+    import math
+
     import cv2
 
     from lasercal import calibration, rigfile
     from lasercal.board import BoardConfig
     from lasercal.cli._common import die, emit_json, progress, report_warnings
     from lasercal.errors import InputImageError, LasercalError
+    from lasercal.frames import Mount
     from lasercal.intrinsics import IntrinsicsConfig
 
     silent = quiet or json_out
@@ -79,7 +89,9 @@ def calibrate(
                 intrinsics_config=IntrinsicsConfig(fix_k3=not free_k3, rational=rational,
                                                    reject_outliers=reject),
                 progress=lambda items, total: progress(items, total=total, quiet=silent,
-                                                       label="detecting corners"))
+                                                       label="detecting corners"),
+                mount=None if mount_height is None else Mount(
+                    height_m=mount_height, x_m=mount_x, pitch_rad=math.radians(mount_pitch)))
             if report is not None:
                 written = calibration.write_report(result, report)
             if result.rig is not None:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from pathlib import Path
+
 import numpy as np
 
 if TYPE_CHECKING:
@@ -40,7 +42,7 @@ def plot_stripe_residuals(ax: Axes, result: LaserCalibration) -> Axes:
         return ax
     for g, name in enumerate(result.pose_names):
         sel = pts.pose_id == g
-        ax.scatter(pts.p_cam[sel, 2], res[sel], s=3, label=name)
+        ax.scatter(pts.p_cam[sel, 2], res[sel], s=3, label=Path(name).name)
     ax.axhline(0.0, color="k", lw=0.8)
     q = result.quality
     ax.set_xlabel("depth z (m)")
@@ -70,7 +72,7 @@ def plot_loo_miss(ax: Axes, result: LaserCalibration) -> Axes:
     ax.bar(x, miss, color="tab:orange")
     ax.axhline(result.quality["loo_miss_px"], color="tab:red", lw=1,
                label=f"RMS {result.quality['loo_miss_px']:.3f} px")
-    ax.set_xticks(x, [p["file"] for p in per], rotation=60, ha="right", fontsize=7)
+    ax.set_xticks(x, [Path(p["file"]).name for p in per], rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("leave-one-out miss (px)")
     ax.set_title("stripe predicted from the other poses")
     ax.legend(loc="upper right", fontsize=8)
