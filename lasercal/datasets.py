@@ -39,7 +39,6 @@ __all__ = [
     "random_board_poses",
     "render_dataset",
     "robot_poses",
-    "stripe_board_poses",
 ]
 
 
@@ -342,7 +341,7 @@ def _seeds(spec: DatasetSpec) -> dict[str, NDArray[np.uint32]]:
     return {n: k.generate_state(s) for n, k, s in zip(names, kids, sizes, strict=True)}
 
 
-def stripe_board_poses(spec: DatasetSpec, rng: np.random.Generator) -> list[NDArray[np.float64]]:
+def _stripe_board_poses(spec: DatasetSpec, rng: np.random.Generator) -> list[NDArray[np.float64]]:
     """Board poses for laser off/on pairs: the sheet crosses the board's inner corners.
 
     Parameters
@@ -477,7 +476,7 @@ def _render_stripes(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: dic
                     only: Iterable[int] | None, tick: Callable[[], None]) -> list[str]:
     folder = out / "stripes"
     folder.mkdir(parents=True, exist_ok=True)
-    poses = stripe_board_poses(spec, np.random.default_rng(int(seeds["stripe_poses"][0])))
+    poses = _stripe_board_poses(spec, np.random.default_rng(int(seeds["stripe_poses"][0])))
     idx = list(range(spec.n_stripe_poses)) if only is None else list(only)
     views, files = [], []
     for i in idx:

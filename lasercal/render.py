@@ -313,7 +313,8 @@ class _Cylinder:
         rho = np.sqrt(_rowdot(rel, rel))
         cap = np.abs(p[:, 2] - self.height) < np.abs(rho - self.r)
         n = np.zeros_like(p)
-        n[:, :2] = rel / np.maximum(rho, 1e-12)[:, None]
+        with np.errstate(invalid="ignore"):  # rows of rays that missed are NaN; masked later
+            n[:, :2] = rel / np.maximum(rho, 1e-12)[:, None]
         n[cap] = (0.0, 0.0, 1.0)
         albedo = np.broadcast_to(self.albedo.astype(p.dtype), p.shape).copy()
         return n, albedo, cap.astype(np.int16)

@@ -169,7 +169,9 @@ class StripeConfig:
         name : {"default", "fast", "paper"}
             ``default``: the ``peak`` method with automatic orientation and a smoothed peak
             search (real images). ``fast``: the same method for a horizontal stripe (the
-            paper's rig), no smoothing, a narrower window and a sparser noise sample.
+            paper's rig), no smoothing and a sparser noise sample. Its window is as wide as
+            the default's: the halo of a saturated core (close range) reaches +-8 px at the
+            run's 10 % level, and a +-7 px window rejected those columns as too wide.
             ``paper``: eq 1-4 as published.
 
         Returns
@@ -184,8 +186,7 @@ class StripeConfig:
         if name == "default":
             return StripeConfig()
         if name == "fast":
-            return StripeConfig(orientation="horizontal", smooth_px=1, max_half_width_px=7,
-                                noise_step=32)
+            return StripeConfig(orientation="horizontal", smooth_px=1, noise_step=32)
         if name == "paper":
             return StripeConfig(method="paper")
         raise ValueError(f"StripeConfig.preset: unknown name {name!r}; "
@@ -303,11 +304,9 @@ def _check_off(off: object, image: NDArray[np.uint8]) -> NDArray[np.uint8] | Non
     return off
 
 
-# laser channel -> (dilation kernel over the interleaved row, laser offset, offset of the others'
-# maximum): on a row R0 G0 B0 R1 ..., a 1x2 (or 1x3 with a hole) dilation puts max(others) of
-# pixel j at a fixed offset from 3j, without splitting the channels (one pass less)
-_DILATE = {0: (np.ones((1, 2), np.uint8), 0, 1), 1: (np.array([[1, 0, 1]], np.uint8), 1, 0),
-           2: (np.ones((1, 2), np.uint8), 2, 0)}
+# laser channel -> offsets of the two other channels on an interleaved row R0 G0 B0 R1 ...:
+# the maximum of two shifted views of the whole buffer puts max(others) of pixel j at 3j
+_OTHERS = {0: (1, 2), 1: (0, 2), 2: (0, 1)}
 
 
 def _planes_cv(image: NDArray[np.uint8], color: str) -> tuple[NDArray[np.int16], NDArray]:
@@ -316,13 +315,17 @@ def _planes_cv(image: NDArray[np.uint8], color: str) -> tuple[NDArray[np.int16],
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
         return gray.astype(np.int16), gray
     i = _CHANNEL[color]
+    a, b = _OTHERS[i]
     height, width = image.shape[:2]
-    flat = image.reshape(height, 3 * width)
-    kernel, at_c, at_o = _DILATE[i]
-    others = cv2.dilate(flat, kernel, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
-    n = 3 * width - max(at_c, at_o)
-    s3 = cv2.subtract(flat[:, at_c:at_c + n], others[:, at_o:at_o + n], dtype=cv2.CV_16S)
-    return np.ascontiguousarray(s3[:, ::3]), image[:, :, i]
+    x = image.reshape(-1)  # the whole image as one interleaved row: one pass per operation
+    n = x.size - 2
+    others = cv2.max(x[a:a + n], x[b:b + n])
+    s3 = np.empty(x.size, np.int16)  # written in place; its last two entries are unused
+    out = cv2.subtract(x[i:i + n], others, dst=s3[:n], dtype=cv2.CV_16S)
+    if out.ctypes.data != s3.ctypes.data:  # OpenCV allocated its own output
+        s3[:n] = out.reshape(-1)
+    score = cv2.extractChannel(s3.reshape(height, width, 3), 0)  # every third: pixel j at 3j
+    return score, image[:, :, i]
 
 
 def _planes_np(image: NDArray[np.uint8], color: str
@@ -413,7 +416,23 @@ def _scanlines(a: NDArray, orientation: Orientation) -> NDArray:
     """The array with one scanline per row (a transposed copy for a horizontal stripe)."""
     if orientation == "vertical":
         return a
-    return cv2.transpose(a) if a.dtype != np.float64 else np.ascontiguousarray(a.T)
+    if a.dtype == np.float64:
+        return np.ascontiguousarray(a.T)
+    # int32: numpy's argmax along a row is 3-4x faster on int32 than on int16
+    return cv2.transpose(a).astype(np.int32, copy=False)
+
+
+def _flat_view(a: NDArray) -> NDArray:
+    """1-D view of a 2-D array with evenly spaced rows, for 1-D fancy indexing (2x faster).
+
+    C-contiguous, or one channel of a C-contiguous RGB image (read in place, no copy).
+    """
+    if a.flags.c_contiguous:
+        return a.reshape(-1)
+    if a.strides[0] != a.shape[1] * a.strides[1]:
+        return np.ascontiguousarray(a).reshape(-1)
+    return np.lib.stride_tricks.as_strided(a, shape=(a.size,), strides=(a.strides[1],),
+                                           writeable=False)
 
 
 def _smooth_cv(a: NDArray, k: int) -> NDArray:
@@ -495,13 +514,10 @@ def _peak(score: NDArray, prof: NDArray, chan: NDArray, cfg: StripeConfig,
     bg = 0.5 * np.maximum(s_win[:, g] + s_win[:, g + 1], s_win[:, c + h - 1] + s_win[:, c + h])
     peak = s_win[:, c] if sm is score else np.take(sm, flat[:, c]).astype(np.float32) / k
     amp = peak - bg  # sm holds box sums of k pixels
-    at = (idx_c, rows) if orientation == "horizontal" else (rows, idx_c)
-    v = prof[at].astype(np.float32)  # image layout, possibly a channel view: no copy
-    if prof is chan:
-        cen_sat = v[:, c - 1:c + 2]
-    else:
-        mid = idx_c[:, c - 1:c + 2]
-        cen_sat = chan[(mid, rows) if orientation == "horizontal" else (rows, mid)]
+    # prof, chan: image layout, possibly a channel view (no copy), read through a 1-D view
+    at = idx_c * n + rows if orientation == "horizontal" else flat
+    v = _flat_view(prof)[at].astype(np.float32)
+    cen_sat = v[:, c - 1:c + 2] if prof is chan else _flat_view(chan)[at[:, c - 1:c + 2]]
     sat = cen_sat.max(axis=1) >= 255  # a saturated run holds its peak: test the centre only
     if prof is chan and not np.all(sat):
         # no twin: where the channel does not saturate, the score (which cancels grey texture

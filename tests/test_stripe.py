@@ -305,3 +305,20 @@ def test_plots_draw_centres_and_errors():
     assert plot_stripe_errors(a1, det, truth_uv) is a1
     assert "RMS 0.0" in a1.get_title()  # noise-free stripe: error a few hundredths of a pixel
     plt.close(fig)
+
+
+def test_fast_preset_keeps_saturated_close_range_stripes():
+    # a 4x over-exposed core (close range): R clips on a plateau of >= 8 px and the blur halo
+    # stays above the run's 10 % level out to 6.8 px from the centre (2.5 sqrt(2 ln(800 /
+    # 19.5))). Unsmoothed, the peak may sit at either end of the plateau, so the run reaches
+    # ~11 px from it: beyond the +-7 px window the fast preset once had, inside the +-12 px
+    truth = np.linspace(60.0, 61.0, 150)
+    img = stripe_image(truth, amp=800.0, sigma=2.5, green=0.02, h=140, noise=1.0, rng=4)
+    assert (img[..., 0] == 255).sum(axis=0).min() >= 8
+    fast = StripeConfig.preset("fast")
+    det = detect_stripe(img, config=fast)
+    assert len(det) >= 0.97 * truth.size
+    # half-height crossings on a clipped plateau: no bias beyond a few hundredths of a pixel
+    assert np.max(np.abs(det.centre - truth[det.scanline])) < 0.1
+    narrow = detect_stripe(img, config=replace(fast, max_half_width_px=7))
+    assert len(narrow) < 0.5 * truth.size  # the old window rejects them as too wide

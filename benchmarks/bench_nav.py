@@ -1,0 +1,118 @@
+"""Navigation benchmark: the paper's Fig. 11 world jittered, and seeded BARN-style random worlds.
+
+Runs the Table 1 policy and the DWA reference planner on the same sensor, side by side, and
+prints success / collision / timeout rates, mean time to the target and path length over the
+straight-line distance (successful runs only).
+
+    python benchmarks/bench_nav.py                       # defaults below, a few minutes
+    python benchmarks/bench_nav.py --worlds 50 --sensor pipeline --json out.json
+
+``--sensor pipeline`` renders every frame (fast mode) and runs the full image pipeline; it costs
+about 20-60 ms per frame at 320x240 on a shared 2-core machine, so the default runs the jittered
+Fig. 11 copies through the pipeline and the random worlds through the exact laser ray cast
+(``--random-sensor truth``), which feeds the same FrameMap to the same planners.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from lasercal.scene import Cylinder, Target, World
+from lasercal.sim import SimConfig, random_world, simulate
+from lasercal.worldfile import load_world
+from lasercal.worlds import world_path
+
+
+def jitter(world: World, rng: np.random.Generator, amount: float) -> World:
+    """Every object moved at random by up to ``amount`` metres."""
+    def move(xy):
+        r, a = amount * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+        return (xy[0] + r * np.cos(a), xy[1] + r * np.sin(a))
+
+    cyl = tuple(Cylinder(move(c.center), c.radius, c.height, c.albedo) for c in world.cylinders)
+    tgt = world.target
+    tgt = replace(tgt, position=move(tgt.position)) if isinstance(tgt, Target) else tgt
+    return replace(world, cylinders=cyl, target=tgt)
+
+
+def run(worlds, planner, sensor, args):
+    rows = []
+    for i, w in enumerate(worlds):
+        cfg = SimConfig(planner=planner, sensor=sensor, frame_scale=args.frame_scale,
+                        time_limit_s=args.time_limit, rng=i)
+        t0 = time.perf_counter()
+        res = simulate(w, config=cfg)
+        rows.append({"world": i, "outcome": res.outcome, "time_s": res.time_s,
+                     "path_ratio": res.path_length_m / res.straight_line_m,
+                     "stages": res.stages(), "wall_s": time.perf_counter() - t0,
+                     "end": [e.as_dict() for e in res.events[-1:]]})
+    return rows
+
+
+def summary(rows):
+    n = len(rows)
+    ok = [r for r in rows if r["outcome"] == "reached"]
+    rate = {k: sum(r["outcome"] == k for r in rows) / n
+            for k in ("reached", "collision", "timeout", "stopped_short")}
+    return {"n": n, **rate,
+            "time_s": float(np.mean([r["time_s"] for r in ok])) if ok else float("nan"),
+            "path_ratio": float(np.mean([r["path_ratio"] for r in ok])) if ok else float("nan"),
+            "wall_s": float(sum(r["wall_s"] for r in rows))}
+
+
+def table(title, results):
+    print(f"\n{title}")
+    print(f"{'planner':8s} {'n':>3s} {'success':>8s} {'collide':>8s} {'timeout':>8s} "
+          f"{'short':>6s} {'time s':>7s} {'path/L':>7s} {'wall s':>7s}")
+    for name, s in results.items():
+        print(f"{name:8s} {s['n']:3d} {s['reached']:8.0%} {s['collision']:8.0%} "
+              f"{s['timeout']:8.0%} {s['stopped_short']:6.0%} {s['time_s']:7.1f} "
+              f"{s['path_ratio']:7.2f} {s['wall_s']:7.0f}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--copies", type=int, default=10, help="jittered Fig. 11 copies")
+    ap.add_argument("--jitter", type=float, default=0.1, help="max object move, metres")
+    ap.add_argument("--worlds", type=int, default=50, help="random worlds")
+    ap.add_argument("--sensor", default="pipeline", choices=("pipeline", "truth"),
+                    help="sensor for the Fig. 11 copies")
+    ap.add_argument("--random-sensor", default="truth", choices=("pipeline", "truth"),
+                    help="sensor for the random worlds")
+    ap.add_argument("--planners", default="table1,dwa")
+    ap.add_argument("--frame-scale", type=float, default=0.5, help="0.5: 320x240 frames")
+    ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per run")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", default=None, help="write all rows and summaries here")
+    args = ap.parse_args()
+    planners = args.planners.split(",")
+    rng = np.random.default_rng(args.seed)
+    base = load_world(world_path("paper_fig11"))
+    fig11 = [jitter(base, rng, args.jitter) for _ in range(args.copies)]
+    fields = [random_world(args.seed * 1000 + i) for i in range(args.worlds)]
+    out = {"args": vars(args), "fig11": {}, "random": {}}
+    for name, worlds, sensor in (("fig11", fig11, args.sensor),
+                                 ("random", fields, args.random_sensor)):
+        if not worlds:
+            continue
+        for planner in planners:
+            rows = run(worlds, planner, sensor, args)
+            out[name][planner] = {"summary": summary(rows), "rows": rows}
+            if args.json:  # partial results survive an interrupted run
+                with open(args.json, "w") as fh:
+                    json.dump(out, fh, indent=1)
+        table(f"{name}: {len(worlds)} worlds, sensor={sensor}, "
+              f"frame_scale={args.frame_scale}, limit {args.time_limit:.0f} s",
+              {p: out[name][p]["summary"] for p in planners})
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

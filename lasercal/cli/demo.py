@@ -1,0 +1,60 @@
+"""``lasercal demo``: the whole pipeline on the bundled calib_data/, scored on its truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from lasercal.cli._common import console, die, emit_json, progress, report_warnings
+
+__all__ = ["demo"]
+
+
+def demo(
+    out: Annotated[Path, typer.Argument(help="Folder for everything the demo writes.")] = Path(
+        "demo_out"),
+    data: Annotated[Path | None, typer.Option(
+        exists=True, file_okay=False, help="A data folder laid out like calib_data/ "
+        "(default: the bundled one).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
+    ] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
+) -> None:
+    """Calibrate camera and laser, reconstruct the sequence, and drive the paper's world.
+
+    Runs on the bundled calib_data/ (rendered by lasercal, so every figure is compared with
+    its truth) and writes rig.yaml, calibration/, reconstruct/ and simulate/ into OUT.
+
+    Example: lasercal demo demo_out
+    """
+    from lasercal.demo import run_demo
+    from lasercal.errors import LasercalError
+
+    quiet = quiet or json_out
+
+    def bar(items, *, total, label):  # noqa: ANN001, ANN202 - the CLI's progress adapter
+        return progress(items, total=total, label=label, quiet=quiet)
+
+    try:
+        with report_warnings(quiet=quiet) as warned:
+            result = run_demo(data, out, progress=bar)
+    except (LasercalError, OSError) as err:
+        die(err)
+    if json_out:
+        emit_json({**result.summary, "warnings": warned,
+                   "files": {k: str(v) for k, v in result.files.items()}})
+        return
+    if quiet:
+        return
+    from rich.table import Table
+
+    table = Table(title="lasercal demo on calib_data/ (rendered: truth known)")
+    for col in ("stage", "figure", "lasercal", "truth / target"):
+        table.add_column(col)
+    for row in result.rows:
+        table.add_row(*row)
+    console.print(table)
+    for name, path in result.files.items():
+        console.print(f"  {name:12s} {path}")

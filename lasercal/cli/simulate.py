@@ -1,0 +1,75 @@
+"""``lasercal simulate``: a closed loop in a world file, rendered frames through the pipeline."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["simulate"]
+
+
+def simulate(
+    world: Annotated[str, typer.Argument(
+        help="World YAML file, or the name of a bundled world (paper_fig11).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("sim"),
+    calib: Annotated[Path | None, typer.Option(
+        "--calib", exists=True, dir_okay=False,
+        help="Rig file. Default: the world's 'rig', else the built-in paper rig.")] = None,
+    planner: Annotated[str, typer.Option(help="table1 (the paper's policy) or dwa.")
+    ] = "table1",
+    sensor: Annotated[str, typer.Option(
+        help="pipeline (render + full image pipeline) or truth (exact laser ray cast).")
+    ] = "pipeline",
+    frame_scale: Annotated[float, typer.Option(
+        min=0.05, max=4.0, help="Scale of the rig's image size (0.5: 640x480 -> 320x240).")
+    ] = 0.5,
+    time_limit: Annotated[float, typer.Option(min=0.1, help="Simulated seconds.")] = 60.0,
+    seed: Annotated[int, typer.Option(help="Seed of render noise and wheel slip.")] = 0,
+    slip: Annotated[float, typer.Option(min=0.0, help="Relative wheel-speed noise.")] = 0.0,
+    frames: Annotated[bool, typer.Option(
+        "--frames", help="Also save rendered frames (frames/*.png) and frames.mp4.")] = False,
+    frame_every: Annotated[int, typer.Option(min=1, help="With --frames: keep every n-th.")
+    ] = 3,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
+    ] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Drive the robot to the target; write trajectory.csv, events.jsonl and trajectory.png.
+
+    Example: lasercal simulate paper_fig11 -o sim/ --frames
+    """
+    from lasercal import rigfile, sim
+    from lasercal.simfiles import write_sim_outputs
+    from lasercal.cli._common import console, die, emit_json
+    from lasercal.errors import LasercalError
+    from lasercal.worldfile import load_world
+    from lasercal.worlds import bundled_worlds, world_path
+
+    path = Path(world)
+    if not path.exists() and world.removesuffix(".yaml") in bundled_worlds():
+        path = world_path(world)
+    try:
+        if not path.is_file():
+            raise LasercalError(f"{world}: no such world file (bundled worlds: "
+                                f"{', '.join(bundled_worlds())})")
+        scene = load_world(path)
+        rig_file = calib if calib is not None else (
+            path.parent / scene.rig if scene.rig is not None else None)
+        rig = rigfile.load(rig_file) if rig_file is not None else None
+        config = sim.SimConfig(planner=planner, sensor=sensor, frame_scale=frame_scale,
+                               time_limit_s=time_limit, rng=seed, wheel_slip=slip,
+                               keep_frames=frame_every if frames else 0)  # type: ignore[arg-type]
+        result = sim.simulate(scene, rig, config=config)
+        out.mkdir(parents=True, exist_ok=True)
+        files = write_sim_outputs(out, result, frames=frames)
+    except (LasercalError, ValueError, OSError) as err:
+        die(err)
+    summary = {**sim.summary(result), "world": str(path), "files": files}
+    if json_out:
+        emit_json(summary)
+    elif not quiet:
+        console.print(f"{summary['outcome']} after {summary['time_s']:.1f} s, path "
+                      f"{summary['path_length_m']:.2f} m; stages: "
+                      f"{' -> '.join(summary['stages'])}; wrote {len(files)} files to {out}")
