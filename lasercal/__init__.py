@@ -185,6 +185,11 @@ _EXPORTS: dict[str, str] = {
     "dwa_command": "nav.reference",
     "remember_points": "nav.reference",
     "scan_points": "nav.reference",
+    # lasercal.nav.replay
+    "ReplayFrame": "nav.replay",
+    "ReplayResult": "nav.replay",
+    "commands_csv": "nav.replay",
+    "replay": "nav.replay",
     # lasercal.sim
     "SimConfig": "sim",
     "SimEvent": "sim",

@@ -464,12 +464,17 @@ def _render_views(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: dict,
         files.append(name)
         tick()
     meta = {**_rig_truth(spec), "files": files, "index": idx}
-    arrays = {"T_cam_board": np.stack([poses[i] for i in idx]),
-              "corners_uv": np.stack([v.corners_uv_true for v in views]),
-              "corners_in_image": np.stack([v.corners_in_image for v in views]),
+    arrays = {**_board_arrays(poses, idx, views),
               **{f"depth_png_{j:03d}": _depth_png(v.depth_m) for j, v in enumerate(views)}}
     _save_truth(folder, meta, arrays)
     return [f"checkerboard/{f}" for f in files]
+
+
+def _board_arrays(poses: list[NDArray[np.float64]], idx: list[int], views: list[RenderedView]
+                  ) -> dict[str, NDArray]:
+    return {"T_cam_board": np.stack([poses[i] for i in idx]),
+            "corners_uv": np.stack([v.corners_uv_true for v in views]),
+            "corners_in_image": np.stack([v.corners_in_image for v in views])}
 
 
 def _render_stripes(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: dict,
@@ -490,10 +495,7 @@ def _render_stripes(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: dic
         views.append(on)
         tick()
     meta = {**_rig_truth(spec), "files": files, "index": idx}
-    arrays = {"T_cam_board": np.stack([poses[i] for i in idx]),
-              "corners_uv": np.stack([v.corners_uv_true for v in views]),
-              "corners_in_image": np.stack([v.corners_in_image for v in views]),
-              **_view_arrays(views, "pose")}
+    arrays = {**_board_arrays(poses, idx, views), **_view_arrays(views, "pose")}
     _save_truth(folder, meta, arrays)
     return [f"stripes/{f}" for f in files]
 

@@ -35,7 +35,8 @@ def test_package_reexports_every_public_name_from_its_module():
             defined[public] = name.removeprefix("lasercal.")
     exported = dict(lasercal._EXPORTS)
     assert exported == {k: v for k, v in defined.items() if k in exported}
-    modules = {name.rsplit(".", 1)[-1] for name in _modules()}
+    # only a top-level module can be hidden by a name of the package
+    modules = {name.split(".")[1] for name in _modules()}
     assert not modules & set(exported), "a re-export would hide a module"
     missing = sorted(set(defined) - set(exported) - modules)
     assert missing == [], f"add to lasercal/__init__.py: {missing}"
