@@ -96,13 +96,18 @@ def match_depth_errors(p_cam: NDArray[np.float64], uv: NDArray[np.float64],
     key = frame.astype(np.int64) * W + np.round(uv[:, 0]).astype(np.int64)
     lo = np.searchsorted(key_sorted, key, side="left")
     hi = np.searchsorted(key_sorted, key, side="right")
-    errors = []
-    for i in np.flatnonzero(hi > lo):  # a column holds one or two true crossings: tiny loop
-        cand = order[lo[i]:hi[i]]
-        j = cand[np.argmin(np.abs(t_uv[cand, 1] - uv[i, 1]))]
-        if abs(t_uv[j, 1] - uv[i, 1]) <= 2.0:
-            errors.append((p_cam[i, 2] - t_p[j, 2]) / t_p[j, 2])
-    return np.asarray(errors, dtype=float)
+    # A column holds at most a few true crossings: try each slot, keep the nearest row.
+    best_j = np.full(len(key), -1)
+    best_dv = np.full(len(key), np.inf)
+    for k in range(int(np.max(hi - lo, initial=0))):
+        has = lo + k < hi
+        j = order[np.minimum(lo + k, len(order) - 1)]
+        dv = np.where(has, np.abs(t_uv[j, 1] - uv[:, 1]), np.inf)
+        closer = dv < best_dv
+        best_j[closer], best_dv[closer] = j[closer], dv[closer]
+    ok = best_dv <= 2.0
+    j = best_j[ok]
+    return (p_cam[ok, 2] - t_p[j, 2]) / t_p[j, 2]
 
 
 def run_demo(data_dir: str | os.PathLike[str] | None, out_dir: str | os.PathLike[str], *,
