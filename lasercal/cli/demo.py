@@ -34,7 +34,7 @@ def demo(
 
     quiet = quiet or json_out
 
-    def bar(items, *, total, label):  # noqa: ANN001, ANN202 - the CLI's progress adapter
+    def bar(items, *, total, label):  # the library asks for progress(items, total=, label=)
         return progress(items, total=total, label=label, quiet=quiet)
 
     try:
