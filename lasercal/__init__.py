@@ -63,6 +63,7 @@ _EXPORTS: dict[str, str] = {
     # lasercal.render
     "RenderedView": "render",
     "Renderer": "render",
+    "cast_rays": "render",
     "render_board_view": "render",
     "render_world_view": "render",
     "sensor_tilt_homography": "render",

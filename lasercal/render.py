@@ -28,6 +28,7 @@ from lasercal.scene import Checkerboard, World
 __all__ = [
     "RenderedView",
     "Renderer",
+    "cast_rays",
     "render_board_view",
     "render_world_view",
     "sensor_tilt_homography",
@@ -399,6 +400,30 @@ def _world_prims(world: World) -> list[_Prim]:
         t = world.target
         prims.append(_Cylinder("target", t.position, t.radius, t.height, t.color))
     return prims
+
+
+def cast_rays(world: World, origin: NDArray, dirs: NDArray) -> NDArray[np.float64]:
+    """Distance along rays from one point to the first surface of a world (frame W).
+
+    The same primitives the renderer draws (floor, boxes, cylinders, walls, the target post),
+    without shading: the simulator's exact laser sensor and its line-of-sight tests use it.
+
+    Parameters
+    ----------
+    world : World
+    origin : (3,) float array, metres, frame W
+    dirs : (N, 3) float array, frame W
+        Directions; the result is in units of their length.
+
+    Returns
+    -------
+    (N,) float array
+        Ray parameter of the nearest hit; inf where the ray hits nothing.
+    """
+    o = np.asarray(origin, dtype=np.float64).reshape(3)
+    d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+    t, _ = _trace(_world_prims(world), o, d, lambda _i: None)
+    return t.astype(np.float64)
 
 
 # --------------------------------------------------------------------------------------------

@@ -35,6 +35,7 @@ from lasercal.nav.kinematics import DriveSpec, integrate_pose
 from lasercal.nav.policy import Decision, PolicyConfig, PolicyState, decide, wheel_command
 from lasercal.nav.reference import DWAConfig, dwa_command, remember_points
 from lasercal.nav.target import TargetConfig, detect_target
+from lasercal.render import cast_rays
 from lasercal.rig import Rig
 from lasercal.scene import Box, Cylinder, RobotSpec, Target, Wall, World
 
@@ -246,69 +247,7 @@ def scaled_camera(camera: Camera, scale: float) -> Camera:
 
 
 # ---------------------------------------------------------------------------------------------
-# Geometry: ray casting and footprint collisions in frame W
-
-
-def _ray_cylinder(o: NDArray, d: NDArray, c: tuple[float, float], r: float, h: float) -> NDArray:
-    ox, oy = o[:, 0] - c[0], o[:, 1] - c[1]
-    a = d[:, 0] ** 2 + d[:, 1] ** 2
-    b = 2 * (ox * d[:, 0] + oy * d[:, 1])
-    cc = ox**2 + oy**2 - r * r
-    disc = b * b - 4 * a * cc
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
-        t = np.where(cc > 0, (-b - sq) / (2 * a), (-b + sq) / (2 * a))
-        z = o[:, 2] + t * d[:, 2]
-        side = np.where((t > 1e-9) & (z >= 0) & (z <= h), t, np.inf)
-        tc = (h - o[:, 2]) / d[:, 2]
-        px, py = ox + tc * d[:, 0], oy + tc * d[:, 1]
-        cap = np.where((tc > 1e-9) & (px**2 + py**2 <= r * r), tc, np.inf)
-    return np.nan_to_num(np.minimum(side, cap), nan=np.inf)
-
-
-def _ray_box(o: NDArray, d: NDArray, box: Box) -> NDArray:
-    c, s = np.cos(-box.yaw), np.sin(-box.yaw)
-    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-    ol = (o - [box.center[0], box.center[1], 0.0]) @ R.T
-    dl = d @ R.T
-    half = np.array([box.size[0] / 2, box.size[1] / 2, box.size[2] / 2])
-    ol[:, 2] -= half[2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1, t2 = (-half - ol) / dl, (half - ol) / dl
-    t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
-    tmin = np.minimum(t1, t2).max(1)
-    tmax = np.maximum(t1, t2).min(1)
-    t = np.where(tmin > 1e-9, tmin, tmax)
-    return np.where((tmax >= tmin) & (t > 1e-9), t, np.inf)
-
-
-def _ray_wall(o: NDArray, d: NDArray, wall: Wall) -> NDArray:
-    a, b = np.asarray(wall.start, float), np.asarray(wall.end, float)
-    e = b - a
-    den = d[:, 0] * e[1] - d[:, 1] * e[0]
-    w = a - o[:, :2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[:, 0] * e[1] - w[:, 1] * e[0]) / den
-        s = (w[:, 0] * d[:, 1] - w[:, 1] * d[:, 0]) / den
-    z = o[:, 2] + t * d[:, 2]
-    ok = (np.abs(den) > 1e-12) & (t > 1e-9) & (s >= 0) & (s <= 1) & (z >= 0) & (z <= wall.height)
-    return np.where(ok, t, np.inf)
-
-
-def _cast(world: World, o: NDArray, d: NDArray) -> NDArray[np.float64]:
-    """Distance along each ray (N, 3 origins and directions, frame W) to the first surface."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(d[:, 2] < 0, -o[:, 2] / d[:, 2], np.inf)
-    for cyl in world.cylinders:
-        t = np.minimum(t, _ray_cylinder(o, d, cyl.center, cyl.radius, cyl.height))
-    if world.target is not None:
-        tg = world.target
-        t = np.minimum(t, _ray_cylinder(o, d, tg.position, tg.radius, tg.height))
-    for box in world.boxes:
-        t = np.minimum(t, _ray_box(o, d, box))
-    for wall in world.walls:
-        t = np.minimum(t, _ray_wall(o, d, wall))
-    return t
+# Geometry: footprint collisions in frame W (ray casting is lasercal.render.cast_rays)
 
 
 def collides(world: World, xy: tuple[float, float], radius: float) -> str | None:
@@ -400,14 +339,13 @@ class _TruthSensor:
         T_wc = T_world_robot(*pose) @ self.rig.mount.T_robot_cam
         o = np.broadcast_to(apply_transform(T_wc, self.emitter[None])[0], self.dirs.shape)
         d = self.dirs @ T_wc[:3, :3].T
-        p_w = o + _cast(self.world, np.ascontiguousarray(o), d)[:, None] * d
+        p_w = o + cast_rays(self.world, o[0], d)[:, None] * d
         ok = np.all(np.isfinite(p_w), axis=1)
         p_w = p_w[ok]
         cam_w = T_wc[:3, 3]
         to_p = p_w - cam_w
         dist = np.linalg.norm(to_p, axis=1)
-        seen = _cast(self.world, np.broadcast_to(cam_w, p_w.shape).copy(),
-                     to_p / dist[:, None]) >= dist - 1e-4
+        seen = cast_rays(self.world, cam_w, to_p / dist[:, None]) >= dist - 1e-4
         p_c = apply_transform(np.linalg.inv(T_wc), p_w[seen])
         uv, front = self.rig.camera.project_masked(p_c)
         cam = self.rig.camera
@@ -432,7 +370,7 @@ class _TruthSensor:
             return None
         mid = foot_w + [0.0, 0.0, tg.height / 2]
         dist = float(np.linalg.norm(mid - cam_w))
-        t = _cast(replace(self.world, target=None), cam_w[None], ((mid - cam_w) / dist)[None])
+        t = cast_rays(replace(self.world, target=None), cam_w, ((mid - cam_w) / dist)[None])
         return (x, y) if t[0] >= dist else None
 
 
