@@ -17,7 +17,9 @@ from the rest.
 Speed: frames per second of detection + triangulation + local map on VGA frames already in
 memory, one thread (cv2.setNumThreads(1), BLAS threads 1), for the default, fast and paper
 presets and the straightforward numpy version (numpy stripe engine, exact triangulate() and
-frame_map() per call), and on 1280x720 frames.
+frame_map() per call), and on 1280x720 frames. Every figure searches only the image rectangle
+where the sheet can appear (``plane_region``, as ``FramePipeline`` does), except
+``fast_whole_frame``, the fast preset on the whole frame.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from lasercal.render_config import DEFAULT_RENDER, paper_laser  # noqa: E402
 from lasercal.rig import Rig  # noqa: E402
 from lasercal.scene import Box, Cylinder, Wall, World  # noqa: E402
 from lasercal.stripe import StripeConfig, detect_stripe  # noqa: E402
-from lasercal.triangulate import triangulate  # noqa: E402
+from lasercal.triangulate import plane_region, triangulate  # noqa: E402
 
 F, D, TILT_DEG, H = 600.0, 0.06, 5.0, 0.25
 BINS = ((0.3, 0.5), (0.5, 1.0), (1.0, 2.0))
@@ -140,7 +142,7 @@ def accuracy(rig: Rig, views: list, config, *, true_sensor: bool,
     renderer = Renderer(rig.camera, config=config) if true_sensor else None
     z_t, err, sig, dv, n_vis, n_got, per_scene = [], [], [], [], 0, 0, []
     for view in views:
-        det = detect_stripe(view.image, config=pipe.stripe_config)
+        det = detect_stripe(view.image, config=pipe.stripe_config, region=pipe.region)
         uv = det.uv
         if renderer is not None and len(uv):
             uv = _sensor_to_model(renderer, uv)
@@ -211,10 +213,14 @@ def speed(rig: Rig, images: list, *, min_time: float) -> dict:
     for preset in ("default", "fast", "paper"):
         pipe = FramePipeline(rig, preset=preset)
         res[preset] = _fps(lambda im, p=pipe: p(im), images, min_time)
+    # the same without the crop to where the sheet can appear (plane_region): the whole frame
+    pipe = FramePipeline(rig, preset="fast", crop_to_plane=False)
+    res["fast_whole_frame"] = _fps(lambda im, p=pipe: p(im), images, min_time)
     np_cfg = replace(StripeConfig.preset("default"), engine="numpy")
+    region = plane_region(rig)  # the same search area as the presets: a ratio of implementations
 
     def straightforward(im):
-        det = detect_stripe(im, config=np_cfg)
+        det = detect_stripe(im, config=np_cfg, region=region)
         tri = triangulate(det.uv, rig, sigma_px=det.sigma_px, orientation=det.orientation)
         return frame_map(tri, det.uv, rig)
 
@@ -307,8 +313,8 @@ def main() -> None:
     images = [v.image for v in views_all["speckle off"] + views_all["default speckle"]]
     sp = speed(rig, images, min_time=args.speed_time)
     print("\n== speed, VGA, 1 thread, CPU time, best of 5 (detection + triangulation + local map)")
-    for k in ("default", "fast", "paper", "numpy"):
-        print(f"  {k:8s} {sp[k]:8.0f} frames/s   ({sp[k] / sp['default']:.2f} x default)")
+    for k in ("default", "fast", "paper", "numpy", "fast_whole_frame"):
+        print(f"  {k:16s} {sp[k]:8.0f} frames/s   ({sp[k] / sp['default']:.2f} x default)")
     print(f"  triangulation + local map alone: {sp['tri_map_us']:.0f} us per frame")
     print(f"  decoding alone (not in the figures above): PNG {sp['decode.png_fps']:.0f}, "
           f"JPEG {sp['decode.jpg_fps']:.0f} frames/s")
@@ -319,8 +325,8 @@ def main() -> None:
         hv = render_views(hd, DEFAULT_RENDER.fast(), 2, args.seed)
         sp_hd = speed(hd, [v.image for v in hv], min_time=args.speed_time)
         print("\n== speed, 1280x720, one thread")
-        for k in ("default", "fast", "paper", "numpy"):
-            print(f"  {k:8s} {sp_hd[k]:8.0f} frames/s")
+        for k in ("default", "fast", "paper", "numpy", "fast_whole_frame"):
+            print(f"  {k:16s} {sp_hd[k]:8.0f} frames/s")
         print(f"  triangulation + local map alone: {sp_hd['tri_map_us']:.0f} us per frame")
         print(f"  decoding alone: PNG {sp_hd['decode.png_fps']:.0f}, "
               f"JPEG {sp_hd['decode.jpg_fps']:.0f} frames/s")

@@ -142,6 +142,7 @@ _EXPORTS: dict[str, str] = {
     # lasercal.triangulate
     "Triangulated": "triangulate",
     "Triangulator": "triangulate",
+    "plane_region": "triangulate",
     # lasercal.localmap
     "FrameMap": "localmap",
     "LocalMapConfig": "localmap",

@@ -33,7 +33,7 @@ from lasercal.localmap import FrameMap, LocalMapConfig, LocalMapper, Obstacle
 from lasercal.occupancy import OccupancyConfig, OccupancyGrid, occupancy_grid
 from lasercal.poses import Poses
 from lasercal.rig import Rig
-from lasercal.triangulate import Triangulated, Triangulator, _require_laser
+from lasercal.triangulate import Triangulated, Triangulator, _require_laser, plane_region
 
 __all__ = ["FrameInput", "FramePipeline", "FrameRecord", "ReconstructConfig", "Reconstruction",
            "iter_frames", "reconstruct", "write_outputs"]
@@ -54,6 +54,9 @@ class ReconstructConfig:
     voxel_m, nb_neighbors, std_ratio : float, int, float
         Fused map: voxel size and statistical outlier removal
         (:class:`lasercal.export.FusionConfig`).
+    crop_to_plane : bool
+        Search for the stripe only in the image rectangle where the laser sheet can appear
+        (:func:`lasercal.triangulate.plane_region`): the same points, in about half the time.
     """
 
     preset: str = "default"
@@ -62,6 +65,7 @@ class ReconstructConfig:
     voxel_m: float = 0.01
     nb_neighbors: int = 20
     std_ratio: float = 2.0
+    crop_to_plane: bool = True
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -182,6 +186,10 @@ class FramePipeline:
     preset : {"default", "fast", "paper"}
         Stripe detector preset.
     localmap : LocalMapConfig, optional
+    crop_to_plane : bool
+        Search only the rectangle where the sheet can appear
+        (:func:`lasercal.triangulate.plane_region`, computed once here); a peak outside it
+        cannot be the stripe and would triangulate to no point.
 
     Raises
     ------
@@ -190,13 +198,14 @@ class FramePipeline:
     """
 
     def __init__(self, rig: Rig, *, preset: str = "default",
-                 localmap: LocalMapConfig | None = None) -> None:
+                 localmap: LocalMapConfig | None = None, crop_to_plane: bool = True) -> None:
         from lasercal.stripe import StripeConfig
 
         _require_laser(rig)
         self.rig = rig
         self.stripe_config = StripeConfig.preset(preset)
         self.triangulator = Triangulator(rig)
+        self.region = plane_region(rig) if crop_to_plane else None
         self._localmap = LocalMapConfig() if localmap is None else localmap
         self._mappers: dict[str, LocalMapper] = {}
 
@@ -227,7 +236,7 @@ class FramePipeline:
         """
         from lasercal.stripe import detect_stripe
 
-        det = detect_stripe(image, off=off, config=self.stripe_config)
+        det = detect_stripe(image, off=off, config=self.stripe_config, region=self.region)
         tri = self.triangulator(det.uv, sigma_px=det.sigma_px, frame=frame,
                                 orientation=det.orientation)
         return det, tri, self.mapper(det.orientation)(tri, frame=frame)
@@ -317,7 +326,8 @@ def reconstruct(frames: Iterable[FrameInput], rig: Rig, *, poses: Poses | None =
 
     cfg = ReconstructConfig() if config is None else config
     _require_laser(rig)
-    pipe = FramePipeline(rig, preset=cfg.preset, localmap=cfg.localmap)
+    pipe = FramePipeline(rig, preset=cfg.preset, localmap=cfg.localmap,
+                         crop_to_plane=cfg.crop_to_plane)
     acc = _Accumulator(rig)
     records: list[FrameRecord] = []
     for i, item in enumerate(frames):

@@ -31,6 +31,11 @@ Two methods share one result type, :class:`StripeDetection`:
     scanline may then hold more than one point. On real images the stripe core saturates
     (``R = 255``) and the window rejects it (``../shared/paper-notes.md``).
 
+``region``, for both methods, limits the search to a rectangle of the image: a peak outside the
+part of the image where the rig's laser sheet can appear (below its vanishing line for the paper's
+rig, 44 % of a VGA frame; :func:`lasercal.triangulate.plane_region`) cannot be the stripe, and
+:class:`lasercal.reconstruct.FramePipeline` searches only there, in about half the time.
+
 ``sigma_px`` is the centre's standard deviation along the scan direction (sampling error): the
 first-order propagation of the image's robust pixel noise through the centre of gravity (or the
 flank crossings), combined in quadrature with the excess scatter the profile itself shows
@@ -304,28 +309,15 @@ def _check_off(off: object, image: NDArray[np.uint8]) -> NDArray[np.uint8] | Non
     return off
 
 
-# laser channel -> offsets of the two other channels on an interleaved row R0 G0 B0 R1 ...:
-# the maximum of two shifted views of the whole buffer puts max(others) of pixel j at 3j
-_OTHERS = {0: (1, 2), 1: (0, 2), 2: (0, 1)}
-
-
 def _planes_cv(image: NDArray[np.uint8], color: str) -> tuple[NDArray[np.int16], NDArray]:
-    """Score ``C - max(others)`` (int16, C-contiguous) and the laser channel ``C`` (a view)."""
+    """Score ``C - max(others)`` (int16) and the laser channel ``C``, both C-contiguous."""
     if image.ndim == 2 or color == "gray":
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
         return gray.astype(np.int16), gray
+    planes = cv2.split(image)  # one pass; the planes are contiguous for the gathers later
     i = _CHANNEL[color]
-    a, b = _OTHERS[i]
-    height, width = image.shape[:2]
-    x = image.reshape(-1)  # the whole image as one interleaved row: one pass per operation
-    n = x.size - 2
-    others = cv2.max(x[a:a + n], x[b:b + n])
-    s3 = np.empty(x.size, np.int16)  # written in place; its last two entries are unused
-    out = cv2.subtract(x[i:i + n], others, dst=s3[:n], dtype=cv2.CV_16S)
-    if out.ctypes.data != s3.ctypes.data:  # OpenCV allocated its own output
-        s3[:n] = out.reshape(-1)
-    score = cv2.extractChannel(s3.reshape(height, width, 3), 0)  # every third: pixel j at 3j
-    return score, image[:, :, i]
+    a, b = (planes[j] for j in range(3) if j != i)
+    return cv2.subtract(planes[i], cv2.max(a, b), dtype=cv2.CV_16S), planes[i]
 
 
 def _planes_np(image: NDArray[np.uint8], color: str
@@ -402,8 +394,6 @@ def _auto(score: NDArray, prof: NDArray, chan: NDArray, cfg: StripeConfig, noise
     if cfg.orientation != "auto":
         o = cfg.orientation
         return _peak(_scanlines(score, o), prof, chan, cfg, o, noise, noise_c, smooth)
-    # horizontal first: its scanlines are a transposed copy, so the vertical pass may then use
-    # ``score`` itself as scratch (``_peak`` overwrites its score after gathering from it)
     hor = _peak(_scanlines(score, "horizontal"), prof, chan, cfg, "horizontal", noise, noise_c,
                 smooth)
     if len(hor) >= 0.5 * hor.n_scanlines:
@@ -437,7 +427,7 @@ def _flat_view(a: NDArray) -> NDArray:
 
 def _smooth_cv(a: NDArray, k: int) -> NDArray:
     if k == 1:
-        return a  # no copy: int16 argmax is fast; _peak may overwrite it (scratch)
+        return a
     return cv2.boxFilter(a, cv2.CV_32F, (k, 1), normalize=False,
                          borderType=cv2.BORDER_REFLECT_101)  # sums: exact integers
 
@@ -460,14 +450,13 @@ def _profile_sigma(scan: NDArray[np.int_], centre: NDArray[np.float64], lag: int
     """Robust std of the centres from second differences at ``lag`` scanlines (NaN if few)."""
     if lag < 1 or scan.size < 3:
         return float("nan")
-    pos = np.full(int(scan.max()) + 1 + 2 * lag, -1, dtype=np.int_)
-    pos[scan] = np.arange(scan.size)
-    left, right = pos[np.maximum(scan - lag, 0)], pos[scan + lag]
-    ok = (scan >= lag) & (left >= 0) & (right >= 0)
-    if np.count_nonzero(ok) < 20:
+    dense = np.full(int(scan.max()) + 1, np.nan)  # NaN where a scanline has no centre
+    dense[scan] = centre
+    d2 = np.abs(dense[:-2 * lag] - 2.0 * dense[lag:-lag] + dense[2 * lag:])
+    d2 = d2[~np.isnan(d2)]
+    if d2.size < 20:
         return float("nan")
-    d2 = centre[left[ok]] - 2.0 * centre[ok] + centre[right[ok]]
-    return 1.4826 * _median(np.abs(d2)) / np.sqrt(6.0)
+    return 1.4826 * _median(d2) / np.sqrt(6.0)
 
 
 def _finish(scan: NDArray[np.int_], centre: NDArray[np.float64], var_model: NDArray[np.float64],
@@ -498,39 +487,45 @@ def _peak(score: NDArray, prof: NDArray, chan: NDArray, cfg: StripeConfig,
     ``score`` (scanlines as rows) finds and qualifies the peak; ``prof`` (the laser channel,
     minus the off twin's) gives the centre, ``chan`` (the raw laser channel) flags saturated
     pixels; these two are in image layout (gathered at the windows only, never transposed).
-    ``score`` is scratch: overwritten here after use.
     """
     n, length = score.shape
     k, h, g = int(cfg.smooth_px), int(cfg.max_half_width_px), int(cfg.exclusion_px)
     sm = smooth(score, k)
     i0 = np.argmax(sm, axis=1)
     rows = np.arange(n)[:, None]
-    rel = np.arange(-h - g, h + g + 1)
+    # the window: +-h for the run, one more pixel each side where every run must end
+    c = h + 1  # window column of the peak
+    rel = np.arange(-c, c + 1)
     idx_c = i0[:, None] + rel
-    np.clip(idx_c, 0, length - 1, out=idx_c)  # beyond the image: the edge pixel
-    c = h + g  # window column of the peak
+    if i0.min() < c or i0.max() >= length - c:  # np.clip costs as much as a gather
+        np.clip(idx_c, 0, length - 1, out=idx_c)  # beyond the image: the edge pixel
     flat = idx_c + rows * length  # flat indices: np.take beats 2-D fancy indexing
     s_win = np.take(score, flat).astype(np.float32)  # score, sm: C-contiguous scanline rows
-    bg = 0.5 * np.maximum(s_win[:, g] + s_win[:, g + 1], s_win[:, c + h - 1] + s_win[:, c + h])
+    bg = 0.5 * np.maximum(s_win[:, 1] + s_win[:, 2], s_win[:, c + h - 1] + s_win[:, c + h])
     peak = s_win[:, c] if sm is score else np.take(sm, flat[:, c]).astype(np.float32) / k
     amp = peak - bg  # sm holds box sums of k pixels
     # prof, chan: image layout, possibly a channel view (no copy), read through a 1-D view
     at = idx_c * n + rows if orientation == "horizontal" else flat
-    v = _flat_view(prof)[at].astype(np.float32)
-    cen_sat = v[:, c - 1:c + 2] if prof is chan else _flat_view(chan)[at[:, c - 1:c + 2]]
-    sat = cen_sat.max(axis=1) >= 255  # a saturated run holds its peak: test the centre only
-    if prof is chan and not np.all(sat):
+    chan_flat = _flat_view(chan)  # fancy indexing, not np.take: that copies a strided view
+    cs = chan_flat[at[:, c - 1:c + 2]]
+    # a saturated run holds its peak: test the centre only (three columns, not a reduction
+    # along the short axis, which numpy does slowly)
+    sat = np.maximum(np.maximum(cs[:, 0], cs[:, 1]), cs[:, 2]) >= 255
+    if prof is not chan:  # twin: the laser channel's difference, monotonic in the laser light
+        v = _flat_view(prof)[at].astype(np.float32)
+    else:
         # no twin: where the channel does not saturate, the score (which cancels grey texture
         # under the stripe) is the better profile; a saturated core needs the channel
-        v = np.where(sat[:, None], v, s_win)
+        v = s_win
+        j = np.flatnonzero(sat)
+        if j.size:
+            v = s_win.copy()
+            v[j] = chan_flat[at[j]]
     lim = (np.maximum(-h, -i0), np.minimum(h, length - 1 - i0))  # run limits: window, image
     cen = _centre(v, sat, lim, rel, h, cfg.level)
-    # second peak: the strongest smoothed score farther than h + g from the peak (its window
-    # blanked in place: ``sm`` is scratch)
-    np.put(sm, flat, np.iinfo(sm.dtype).min if sm.dtype.kind == "i" else -np.inf)
-    second = sm.max(axis=1).astype(np.float32) / k - bg
     ok = (amp >= cfg.min_peak) & (amp >= cfg.min_snr * noise) & cen.ok
     if cfg.ambiguity < 1.0:
+        second = _outside_max(sm, i0, h + g).astype(np.float32) / k - bg
         ok &= second < cfg.ambiguity * amp
     scan = np.flatnonzero(ok)
     # pixel noise of the profile each centre was measured on (score or laser channel)
@@ -538,6 +533,24 @@ def _peak(score: NDArray, prof: NDArray, chan: NDArray, cfg: StripeConfig,
     return _finish(scan, i0[ok] + cen.offset[ok].astype(np.float64),
                    noise2 * cen.var[ok].astype(np.float64), amp[ok].astype(np.float64),
                    orientation, n, noise, cfg)
+
+
+def _outside_max(a: NDArray, i0: NDArray[np.int_], r: int) -> NDArray:
+    """Per row of ``a``, the largest value farther than ``r`` from column ``i0`` (the second peak).
+
+    One ``maximum.reduceat`` pass over the array, three segments per row (before, inside and
+    after the excluded window): half the cost of blanking the windows and taking the row maxima.
+    An empty segment gives the dtype's lowest value.
+    """
+    n, length = a.shape
+    lowest = np.iinfo(a.dtype).min if a.dtype.kind == "i" else -np.inf
+    lo, hi = np.maximum(i0 - r, 0), np.minimum(i0 + r + 1, length)
+    base = np.arange(n) * length
+    idx = np.empty(3 * n, dtype=np.intp)
+    idx[0::3], idx[1::3], idx[2::3] = base, base + lo, base + hi
+    np.minimum(idx, a.size - 1, out=idx)  # an empty last segment of the last row
+    m = np.maximum.reduceat(np.ascontiguousarray(a).reshape(-1), idx)
+    return np.maximum(np.where(lo > 0, m[0::3], lowest), np.where(hi < length, m[2::3], lowest))
 
 
 @dataclass(frozen=True)
@@ -553,8 +566,7 @@ def _run(above: NDArray[np.bool_], c: int, lim: tuple[NDArray[np.int_], NDArray[
 
     Returns its first and last position relative to the peak, and whether it reaches the
     limits ``lim`` (the window's ``+-h`` or the image edge). The window's first and last
-    columns (beyond ``+-h``, as the exclusion margin is >= 1) are forced False so that every
-    run ends inside it.
+    columns (``+-(h + 1)``) are forced False so that every run ends inside it.
     """
     above[:, 0] = above[:, -1] = False
     above[:, c] = True
@@ -565,13 +577,11 @@ def _run(above: NDArray[np.bool_], c: int, lim: tuple[NDArray[np.int_], NDArray[
 
 def _sum_pow(lo: NDArray[np.int_], hi: NDArray[np.int_]) -> tuple[NDArray, NDArray, NDArray]:
     """Count, sum and sum of squares of the integers lo..hi (closed forms)."""
-    def s1(x: NDArray) -> NDArray:
-        return x * (x + 1) / 2.0
-
-    def s2(x: NDArray) -> NDArray:
-        return x * (x + 1) * (2 * x + 1) / 6.0
-
-    return (hi - lo + 1).astype(np.float64), s1(hi) - s1(lo - 1), s2(hi) - s2(lo - 1)
+    x = np.stack([hi, lo - 1]).astype(np.float64)  # both ends at once: half the operations
+    t = x * (x + 1.0)
+    s1 = 0.5 * t
+    s2 = t * (2.0 * x + 1.0) / 6.0
+    return x[0] - x[1], s1[0] - s1[1], s2[0] - s2[1]
 
 
 def _centre(v: NDArray[np.float32], sat: NDArray[np.bool_],
@@ -583,13 +593,14 @@ def _centre(v: NDArray[np.float32], sat: NDArray[np.bool_],
     the laser channel saturates, the midpoint of the two half-height crossings (linear
     interpolation on the flanks), which a clipped plateau does not bias or quantise.
     """
-    n, c = v.shape[0], v.shape[1] // 2
+    c = v.shape[1] // 2
     g = c - h
     bg = 0.5 * np.maximum(v[:, g] + v[:, g + 1], v[:, c + h - 1] + v[:, c + h])
     peak = np.maximum(np.maximum(v[:, c - 1], v[:, c]), v[:, c + 1])
     thr = bg + np.float32(level) * (peak - bg)
     lo, hi, touches = _run(v > thr[:, None], c, lim)
-    in_run = (rel >= lo[:, None]) & (rel <= hi[:, None])
+    # lo <= rel <= hi as one unsigned comparison: (rel - lo) wraps around below lo
+    in_run = (rel - lo[:, None]).view(np.uint64) <= (hi - lo).view(np.uint64)[:, None]
     w = v - thr[:, None]
     w *= in_run
     np.maximum(w, 0.0, out=w)
@@ -599,18 +610,19 @@ def _centre(v: NDArray[np.float32], sat: NDArray[np.bool_],
     cnt, s1, s2 = _sum_pow(lo, hi)
     var = ((s2 - 2.0 * offset * s1 + offset**2 * cnt) / safe**2).astype(np.float32)
     ok = ~touches & (wsum > 0)
-    is_sat = sat & ok
-    if np.any(is_sat):
-        half = 0.5 * (bg + peak)
-        lo2, hi2, touches2 = _run(v > half[:, None], c, lim)
-        is_sat &= ~touches2  # both flanks inside the window: c + lo2 - 1 >= 0
-        r = np.arange(n)
-        a0, a1 = v[r, c + lo2 - 1], v[r, c + lo2]  # outside, inside: left flank
-        b0, b1 = v[r, c + hi2 + 1], v[r, c + hi2]
+    j = np.flatnonzero(sat & ok)  # saturated scanlines only: usually a few
+    if j.size:
+        vj, half = v[j], 0.5 * (bg[j] + peak[j])
+        lo2, hi2, touches2 = _run(vj > half[:, None], c, (lim[0][j], lim[1][j]))
+        r = np.arange(j.size)
+        a0, a1 = vj[r, c + lo2 - 1], vj[r, c + lo2]  # outside, inside: left flank
+        b0, b1 = vj[r, c + hi2 + 1], vj[r, c + hi2]
         dl, dr = np.maximum(a1 - a0, 1e-6), np.maximum(b1 - b0, 1e-6)
         mid = 0.5 * ((lo2 - 1 + (half - a0) / dl) + (hi2 + 1 - (half - b0) / dr))
-        offset = np.where(is_sat, mid, offset)
-        var = np.where(is_sat, 0.25 * (1.0 / dl**2 + 1.0 / dr**2), var)
+        keep = ~touches2  # both flanks inside the window, else the centre of gravity stays
+        offset, var = offset.astype(np.float64), var.astype(np.float64)
+        offset[j[keep]] = mid[keep]
+        var[j[keep]] = (0.25 * (1.0 / dl**2 + 1.0 / dr**2))[keep]
     return _Centre(ok, offset, var)
 
 
@@ -734,6 +746,7 @@ def detect_stripe(
     *,
     off: NDArray[np.uint8] | None = None,
     config: StripeConfig = StripeConfig(),  # noqa: B008 - frozen, immutable default
+    region: tuple[int, int, int, int] | None = None,
 ) -> StripeDetection:
     """Find the laser stripe: one sub-pixel centre per scanline, with its standard deviation.
 
@@ -749,6 +762,10 @@ def detect_stripe(
         the paper's method ignores it).
     config : StripeConfig
         ``StripeConfig.preset("default" | "fast" | "paper")`` or a modified copy.
+    region : (v0, v1, u0, u1) or None
+        Search only rows ``v0 .. v1 - 1`` and columns ``u0 .. u1 - 1`` (the centres keep full
+        image coordinates): pixels outside cannot hold the stripe, such as those above the laser
+        sheet's vanishing line (:func:`lasercal.triangulate.plane_region`). None: everywhere.
 
     Returns
     -------
@@ -758,6 +775,8 @@ def detect_stripe(
     ------
     InputImageError
         For an image that is not 8-bit RGB or grey, or an ``off`` twin of another shape.
+    ValueError
+        For a ``region`` that is not inside the image or holds fewer than 3 rows or columns.
 
     Notes
     -----
@@ -778,6 +797,34 @@ def detect_stripe(
     if not isinstance(config, StripeConfig):
         raise TypeError(f"config: expected a StripeConfig, got {type(config).__name__}")
     off = _check_off(off, image)
-    if config.method == "paper":
-        return _paper(image, config)
-    return _peak_method(image, off, config)
+    if region is not None:
+        v0, v1, u0, u1 = _check_region(region, image.shape)
+        crop = (slice(v0, v1), slice(u0, u1))
+        image = np.ascontiguousarray(image[crop])  # a view when only rows are cut
+        off = None if off is None else np.ascontiguousarray(off[crop])
+    det = _paper(image, config) if config.method == "paper" else _peak_method(image, off, config)
+    return det if region is None or (v0, u0) == (0, 0) else _shifted(det, u0, v0)
+
+
+def _check_region(region: object, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
+    try:
+        v0, v1, u0, u1 = (int(x) for x in region)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ValueError(f"region: expected (v0, v1, u0, u1) integers, got {region!r}") from None
+    height, width = shape[:2]
+    if not (0 <= v0 and v1 <= height and 0 <= u0 and u1 <= width
+            and v1 - v0 >= 3 and u1 - u0 >= 3):
+        raise ValueError(f"region: {region!r} is not a rectangle of at least 3 x 3 pixels "
+                         f"inside the {height} x {width} image")
+    return v0, v1, u0, u1
+
+
+def _shifted(det: StripeDetection, du: int, dv: int) -> StripeDetection:
+    """The detection of a cropped image in the full image's pixel coordinates."""
+    det.uv[:, 0] += du  # in place: the detection was just made here (replace() costs 40 us)
+    det.uv[:, 1] += dv
+    if not det.lines:
+        return det
+    lines = tuple(_paper_line(np.array([*line.uv0, *line.uv1]) + [du, dv, du, dv], line.n_points)
+                  for line in det.lines)
+    return replace(det, lines=lines)

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from lasercal.errors import LasercalError
 from lasercal.rig import Rig
 
-__all__ = ["Triangulated", "Triangulator", "triangulate"]
+__all__ = ["Triangulated", "Triangulator", "plane_region", "triangulate"]
 
 _ORIENTATIONS = ("horizontal", "vertical")
 
@@ -288,6 +288,66 @@ class Triangulator:
         M += c
         M /= nr[:, None]
         return np.sqrt(np.einsum("ij,ij->i", M, M))
+
+def plane_region(rig: Rig, *, margin_px: int = 24, step_px: int = 2
+                 ) -> tuple[int, int, int, int]:
+    """The image rectangle where points of the laser sheet in front of the camera can appear.
+
+    A pixel sees the sheet when its ray meets the plane at positive depth (``k / (n . r) > 0``);
+    for the paper's rig (the sheet tilted down from below the camera) that is everything below
+    the plane's vanishing line, about the lower 40 % of the image. The bounding box of those
+    pixels, grown by ``margin_px`` (the stripe's own width, the detector's background window and
+    a calibration error of the tilt), is where :func:`lasercal.stripe.detect_stripe` needs to
+    look: a peak outside it cannot be the stripe and would triangulate to no point.
+
+    Parameters
+    ----------
+    rig : Rig
+        With a laser plane.
+    margin_px : int
+        Growth of the box on every side, pixels.
+    step_px : int
+        Spacing of the pixel grid tested (the image's last row and column are always tested).
+
+    Returns
+    -------
+    (v0, v1, u0, u1) : tuple of int
+        Rows ``v0 .. v1 - 1`` and columns ``u0 .. u1 - 1``; the whole image when the plane passes
+        through the camera centre (seen edge-on) or when no pixel sees it.
+
+    Raises
+    ------
+    LasercalError
+        If the rig has no laser plane.
+
+    Examples
+    --------
+    >>> from lasercal.camera import Camera
+    >>> from lasercal.laser_plane import LaserPlane
+    >>> rig = Rig(Camera.ideal(640, 480, 600.0),
+    ...           LaserPlane.from_tilt_baseline(np.deg2rad(5.0), 0.06))
+    >>> plane_region(rig)  # horizon at v = 239.5 + 600 tan 5 deg = 292
+    (268, 480, 0, 640)
+    """
+    _require_laser(rig)
+    cam = rig.camera
+    full = (0, cam.height, 0, cam.width)
+    n, k = np.asarray(rig.laser.n, dtype=np.float64), float(rig.laser.k)
+    if k == 0.0:
+        return full
+    us = np.union1d(np.arange(0, cam.width, step_px), [cam.width - 1])
+    vs = np.union1d(np.arange(0, cam.height, step_px), [cam.height - 1])
+    uu, vv = np.meshgrid(us, vs)
+    xy = cam.undistort(np.column_stack([uu.ravel(), vv.ravel()]).astype(np.float64))
+    denom = xy @ n[:2] + n[2]
+    sees = (k * denom > 0).reshape(uu.shape)
+    if not np.any(sees):
+        return full
+    rows, cols = vs[np.any(sees, axis=1)], us[np.any(sees, axis=0)]
+    m = int(margin_px)
+    return (max(int(rows[0]) - m, 0), min(int(rows[-1]) + 1 + m, cam.height),
+            max(int(cols[0]) - m, 0), min(int(cols[-1]) + 1 + m, cam.width))
+
 
 def triangulate(
     uv: ArrayLike,

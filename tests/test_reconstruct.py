@@ -263,3 +263,18 @@ def test_cli_reads_a_video(tmp_path, app):
     assert len(lines) == 3 and json.loads(lines[2])["file"].endswith("run.avi#000002")
     # JPEG compression costs some sub-pixel accuracy, not the box
     assert all(len(json.loads(ln)["obstacles"]) == 1 for ln in lines)
+
+
+def test_cropping_to_the_sheet_changes_no_point():
+    from lasercal.reconstruct import FramePipeline
+
+    img = _image(BOX, np.random.default_rng(4))
+    for preset in ("default", "fast"):
+        cropped = FramePipeline(RIG, preset=preset)
+        full = FramePipeline(RIG, preset=preset, crop_to_plane=False)
+        # the sheet's vanishing line is row 239.5 + 600 tan 5 deg = 292, less 24 rows of margin
+        assert cropped.region == (268, 480, 0, 640) and full.region is None
+        (da, ta, _), (db, tb, _) = cropped(img), full(img)
+        assert len(da) >= 630
+        np.testing.assert_array_equal(da.uv, db.uv)
+        np.testing.assert_array_equal(ta.p_cam, tb.p_cam)

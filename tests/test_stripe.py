@@ -322,3 +322,47 @@ def test_fast_preset_keeps_saturated_close_range_stripes():
     assert np.max(np.abs(det.centre - truth[det.scanline])) < 0.1
     narrow = detect_stripe(img, config=replace(fast, max_half_width_px=7))
     assert len(narrow) < 0.5 * truth.size  # the old window rejects them as too wide
+
+
+def test_region_gives_the_same_centres_in_full_image_coordinates(rendered):
+    image = rendered[0.0].image
+    full = detect_stripe(image, config=StripeConfig.preset("fast"))
+    # the paper-like rig's sheet is seen below row 292: the region keeps 24 rows of margin
+    det = detect_stripe(image, config=StripeConfig.preset("fast"), region=(268, 480, 0, 640))
+    np.testing.assert_array_equal(det.uv, full.uv)
+    np.testing.assert_array_equal(det.sigma_px, full.sigma_px)
+    # a region cut on the left and at the top: centres keep their image columns and rows
+    part = detect_stripe(image, config=StripeConfig.preset("fast"), region=(268, 480, 100, 640))
+    keep = full.uv[:, 0] >= 100 + 15  # away from the region's edge, where the windows differ
+    got = dict(zip(part.uv[:, 0], part.uv[:, 1], strict=True))
+    assert all(got[u] == v for u, v in full.uv[keep])
+
+
+def test_region_ignores_a_red_light_where_the_sheet_cannot_be():
+    truth = np.full(200, 80.0)
+    img = stripe_image(truth)
+    img[10:16, 50:150, 0] = 255  # a red lamp in the top rows, as bright as the stripe
+    full = detect_stripe(img)
+    lamp = (full.uv[:, 0] >= 50) & (full.uv[:, 0] < 150)
+    assert np.count_nonzero(np.abs(full.centre[lamp] - 80.0) < 1.0) < 10  # the lamp wins there
+    det = detect_stripe(img, region=(40, 120, 0, 200))
+    assert len(det) == 200 and np.max(np.abs(det.centre - truth)) < 0.03
+
+
+def test_region_shifts_the_paper_method_lines():
+    truth = np.linspace(60.0, 70.0, 200)
+    img = stripe_image(truth, amp=150.0, bg=50.0, green=0.15)
+    full = detect_stripe(img, config=StripeConfig.preset("paper"))
+    det = detect_stripe(img, config=StripeConfig.preset("paper"), region=(30, 120, 0, 200))
+    assert len(full.lines) >= 1 and len(det.lines) == len(full.lines)
+    for a, b in zip(det.lines, full.lines, strict=True):
+        assert a.theta_rad == pytest.approx(b.theta_rad, abs=1e-9)
+        assert a.rho_px == pytest.approx(b.rho_px, abs=1e-6)
+    np.testing.assert_allclose(det.uv, full.uv)
+
+
+@pytest.mark.parametrize("region", [(0, 2, 0, 200), (0, 121, 0, 200), (-1, 50, 0, 200),
+                                    (0, 50, 10), "top"])
+def test_bad_region_raises(region):
+    with pytest.raises(ValueError, match="region"):
+        detect_stripe(stripe_image(np.full(200, 60.0)), region=region)

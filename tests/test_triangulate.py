@@ -5,7 +5,7 @@ from lasercal.camera import Camera
 from lasercal.errors import LasercalError
 from lasercal.laser_plane import LaserPlane
 from lasercal.rig import Rig
-from lasercal.triangulate import Triangulator, triangulate
+from lasercal.triangulate import Triangulator, plane_region, triangulate
 
 F = 600.0
 TILT = np.deg2rad(5.0)
@@ -161,3 +161,42 @@ def test_sigma_stripe_monte_carlo_with_distortion():
     # 4000 samples: the std estimate has a relative sampling error of 1/sqrt(8000) = 1.1 %;
     # second-order (curvature) terms at 0.15 px are below 1 % of the first-order std
     np.testing.assert_allclose(z_mc.std(axis=1), engine(uv, sigma_px=sigma_v).sigma_z, rtol=0.05)
+
+
+@pytest.mark.parametrize("dist", [None, [-0.3, 0.1, 0.001, -0.001, 0.0]])
+@pytest.mark.parametrize("roll", [0.0, np.deg2rad(3.0)])
+def test_plane_region_holds_every_visible_sheet_point(dist, roll):
+    rig = _rig(dist=dist, roll=roll)
+    _, uv = _plane_points(rig, np.random.default_rng(5), n=4000)
+    # the far end of the sheet: points 50 m out sit just below its vanishing line
+    far = np.column_stack([np.linspace(-40, 40, 200), np.zeros(200), np.full(200, 50.0)])
+    far[:, 1] = (rig.laser.k - rig.laser.n[0] * far[:, 0] - rig.laser.n[2] * far[:, 2]) \
+        / rig.laser.n[1]
+    uv_far, ok = rig.camera.project_masked(far)
+    uv = np.vstack([uv, uv_far[ok & (uv_far[:, 0] > 0) & (uv_far[:, 0] < 639)]])
+    v0, v1, u0, u1 = plane_region(rig, margin_px=0)
+    # the grid is tested every 2 px: a point may sit up to 2 px outside the tested box
+    assert np.all(uv[:, 1] >= v0 - 2) and np.all(uv[:, 1] <= v1 + 1)
+    assert (u0, u1) == (0, 640)
+    if dist is None and roll == 0.0:
+        # no distortion, no roll: the vanishing line is the row cy + f tan(alpha) = 292.0
+        assert v0 == pytest.approx(239.5 + F * np.tan(TILT), abs=2.0)
+        assert v1 == 480
+    # the margin grows the box and is clipped at the image
+    g0, g1, _, _ = plane_region(rig, margin_px=24)
+    assert (g0, g1) == (max(v0 - 24, 0), 480)
+
+
+def test_plane_region_is_the_whole_image_when_no_half_can_be_dropped():
+    # the sheet through the camera centre (no baseline): seen edge-on, no half to drop
+    edge_on = Rig(camera=Camera.ideal(640, 480, F),
+                  laser=LaserPlane(np.array([0.0, -np.cos(TILT), np.sin(TILT)]), 0.0))
+    assert plane_region(edge_on) == (0, 480, 0, 640)
+    # a sheet tilted 30 deg up from 6 cm below: its vanishing line, cy + f tan(-30 deg) = -107,
+    # is above the image, so every pixel sees it
+    assert plane_region(_rig(tilt=np.deg2rad(-30.0)), margin_px=0) == (0, 480, 0, 640)
+    # tilted 60 deg down, the sheet is steeper than the 22 deg half field of view: no pixel
+    # sees it, and the region falls back to the whole image rather than an empty one
+    assert plane_region(_rig(tilt=np.deg2rad(60.0)), margin_px=0) == (0, 480, 0, 640)
+    with pytest.raises(LasercalError):
+        plane_region(Rig(camera=Camera.ideal(640, 480, F)))
