@@ -278,3 +278,45 @@ def test_cropping_to_the_sheet_changes_no_point():
         assert len(da) >= 630
         np.testing.assert_array_equal(da.uv, db.uv)
         np.testing.assert_array_equal(ta.p_cam, tb.p_cam)
+
+
+def test_real_laser_range_finder_pairs_reconstruct_to_the_measured_distance(tmp_path):
+    import open3d as o3d
+
+    from lasercal.cli.main import app as main_app
+
+    folder = SHARED / "data" / "laser_range_finder"
+    if not (folder / "calibrate.yml").is_file():
+        pytest.skip("../shared/data/laser_range_finder is absent")
+    # the webcam's intrinsics are unpublished: an ideal 320x240 camera with the focal length the
+    # known-distance fit implies for the file's 22.5 mm baseline (314 px); depth along the
+    # sheet comes from the fit itself, so f mostly scales the lateral coordinate
+    rigfile.save(tmp_path / "cam.yaml", Rig(camera=Camera.ideal(320, 240, 314.0)))
+    runner = CliRunner()
+    res = runner.invoke(main_app, ["calibrate", "--camera", str(tmp_path / "cam.yaml"),
+                                   "--known-distances", str(folder / "calibrate.yml"),
+                                   "-o", str(tmp_path / "rig.yaml"), "-q"])
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "out"
+    res = runner.invoke(main_app, ["reconstruct", str(folder), "--calib",
+                                   str(tmp_path / "rig.yaml"), "-o", str(out),
+                                   "--twin-on=-b", "--twin-off=-a", "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["frames"] == 10 and summary["skipped"] == 0
+    _check_outputs(out)
+    lines = [json.loads(t) for t in (out / "frames.jsonl").read_text().splitlines()]
+    n = {Path(rec["file"]).name: rec["n_points"] for rec in lines}
+    # the stripe crosses most of the 320 columns in eight pairs; in sample1 and sample2 it lies
+    # ~40 px below the sheet's vanishing line of this calibration (v0 = 119 px: with the laser
+    # above the camera every point must image above it), so they give (rightly) next to nothing
+    assert sum(k >= 100 for k in n.values()) == 8
+    assert n["sample1-b.jpg"] < 30 and n["sample2-b.jpg"] < 30
+    # sample3 is the capture behind calibrate.yml where its column 179 was measured at 180 mm
+    # (elsewhere its rows differ from the file's readings by ~8 px: not the same exposure)
+    frame = next(i for i, rec in enumerate(lines) if "sample3-b" in rec["file"])
+    pts = o3d.t.io.read_point_cloud(str(out / "points.ply")).point
+    at = (pts["frame"].numpy().ravel() == frame) & (np.abs(pts["u"].numpy().ravel() - 179) < 0.5)
+    z = pts["positions"].numpy()[at, 2]
+    # the fit's own worst residual is 6.4 mm; one pixel of row is z^2 / (f d) = 4.6 mm here
+    assert z.size == 1 and z[0] == pytest.approx(0.180, abs=0.012)
