@@ -1038,6 +1038,9 @@ class Renderer:
         for _ in range(8):
             with np.errstate(invalid="ignore", divide="ignore"):
                 x = np.clip(a - sa * (b - a) / (sb - sa), 0.0, 1.0)
+            # a bracket end where the ray missed the surface (NaN) or a flat bracket (0 / 0):
+            # bisect instead; such a crossing ends with a NaN distance and is dropped below
+            x = np.where(np.isfinite(x), x, 0.5 * (a + b))
             sx, p = self._sdist_at(fr, uv_lo + x[:, None] * step, prim_of)
             if not np.any(np.abs(np.nan_to_num(sx, nan=0.0)) > 1e-9):
                 break

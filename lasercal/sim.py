@@ -382,7 +382,7 @@ class _PipelineSensor:
         from lasercal.render import Renderer
         from lasercal.render_config import DEFAULT_RENDER, LaserSpec
         from lasercal.stripe import StripeConfig
-        from lasercal.triangulate import Triangulator
+        from lasercal.triangulate import Triangulator, plane_region
 
         self.rig, self.world, self.config = rig, world, config
         render_cfg = DEFAULT_RENDER.fast() if config.render is None else config.render
@@ -391,13 +391,15 @@ class _PipelineSensor:
         self.stripe_cfg = StripeConfig.preset(config.stripe_preset)
         self.triangulator = Triangulator(rig)
         self.mapper = LocalMapper(rig)
+        self.region = plane_region(rig)  # as reconstruct: where the sheet can appear
 
     def __call__(self, pose: NDArray, rng: np.random.Generator) -> _Reading:
         from lasercal.stripe import detect_stripe
 
         T_wc = T_world_robot(*pose) @ self.rig.mount.T_robot_cam
-        view = self.renderer.world_view(self.laser, self.world, T_wc, rng=rng)
-        det = detect_stripe(view.image, config=self.stripe_cfg)
+        view = self.renderer.world_view(self.laser, self.world, T_wc, rng=rng,
+                                        stripe_truth=False)  # the same image, 1-5 ms sooner
+        det = detect_stripe(view.image, config=self.stripe_cfg, region=self.region)
         tri = self.triangulator(det.uv, sigma_px=det.sigma_px)
         fm = self.mapper(tri, det.uv)
         tgt = detect_target(view.image, self.rig.camera, mount=self.rig.mount,

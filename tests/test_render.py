@@ -260,3 +260,23 @@ def test_fast_mode_with_the_laser_missing_everything():
                                level_camera_pose(-5.0, 0.0, np.pi), rng=0)
     assert view.lit.sum() == 0 and len(view.stripe_uv_true) == 0
     assert view.image.std() > 0.5  # still an image (noise, floor)
+
+
+def test_stripe_truth_survives_a_crossing_whose_bracket_loses_the_surface():
+    # a pose of the bundled Fig. 11 world where the regula falsi for one true stripe crossing
+    # met a ray that misses the surface (sheet distance NaN): the refined position went NaN,
+    # and indexing the ray table with it raised IndexError
+    from lasercal.frames import T_world_robot
+    from lasercal.sim import default_rig, scaled_camera
+    from lasercal.worldfile import load_world
+    from lasercal.worlds import world_path
+
+    rig = default_rig()
+    cam = scaled_camera(rig.camera, 0.5)
+    world = load_world(world_path("paper_fig11"))
+    T = T_world_robot(1.28804614, 0.47914253, 0.22037412) @ rig.mount.T_robot_cam
+    view = Renderer(cam, config=DEFAULT_RENDER.fast()).world_view(
+        LaserSpec(plane=rig.laser, power=60.0), world, T, rng=0)
+    uv = view.stripe_uv_true
+    assert len(uv) > 100 and np.all(np.isfinite(uv))
+    assert np.all((uv >= -0.5) & (uv <= np.array([cam.width, cam.height]) - 0.5))
