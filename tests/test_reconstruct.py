@@ -162,7 +162,8 @@ def test_cli_writes_checked_outputs_with_poses(tmp_path, app):
 def test_cli_skips_unreadable_frame_with_warning(tmp_path, app):
     d = _write_inputs(tmp_path, n=1, bad=True)
     res = CliRunner().invoke(app, ["reconstruct", str(d), "--calib", str(tmp_path / "rig.yaml"),
-                                   "-o", str(tmp_path / "out"), "--preset", "fast", "--json"])
+                                   "-o", str(tmp_path / "out"), "--preset", "fast", "--no-crop",
+                                   "--json"])
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)
     assert summary["skipped"] == 1 and summary["frames"] == 2

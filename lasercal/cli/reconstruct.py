@@ -21,6 +21,9 @@ def reconstruct(
         "order). Without: every frame at the identity pose (a static sensor).")] = None,
     preset: Annotated[str, typer.Option(help="Stripe detector: default, fast or paper.")
     ] = "default",
+    crop: Annotated[bool, typer.Option(
+        "--crop/--no-crop", help="Search only the image rows the rig's laser sheet can reach "
+        "(below its vanishing line), or the whole frame.")] = True,
     twin_on: Annotated[str | None, typer.Option(
         help="Stem suffix of laser-on frames, e.g. _on (with --twin-off: subtract the laser-off "
         "twin).")] = None,
@@ -45,7 +48,7 @@ def reconstruct(
     if (twin_on is None) != (twin_off is None):
         die("--twin-on and --twin-off: give both (for example --twin-on _on --twin-off _off)")
     try:
-        config = ReconstructConfig(preset=preset)
+        config = ReconstructConfig(preset=preset, crop_to_plane=crop)
         rig = rigfile.load(calib)
         if rig.laser is None:
             raise LasercalError(f"{calib}: the rig has no laser plane (camera only); run "
