@@ -41,6 +41,7 @@ PRESETS = {
     "default": StripeConfig.preset("default"),
     "fast": StripeConfig.preset("fast"),
     "paper": StripeConfig.preset("paper"),
+    "steger": StripeConfig.preset("steger"),
     "numpy": replace(StripeConfig.preset("default"), engine="numpy"),
 }
 
@@ -86,7 +87,7 @@ def accuracy(n_scenes: int, seed: int) -> list[dict]:
     rows = []
     for speckle in (0.0, DEFAULT_RENDER.speckle_contrast):
         renderer = Renderer(cam, config=replace(DEFAULT_RENDER, speckle_contrast=speckle))
-        errs: dict[str, list] = {k: [] for k in ("default", "fast")}
+        errs: dict[str, list] = {k: [] for k in ("default", "fast", "steger")}
         zs: dict[str, list] = {k: [] for k in errs}
         found = {k: 0 for k in errs}
         n_true = 0

@@ -38,7 +38,7 @@ from lasercal.triangulate import Triangulated, Triangulator, _require_laser, pla
 __all__ = ["FrameInput", "FramePipeline", "FrameRecord", "ReconstructConfig", "Reconstruction",
            "iter_frames", "reconstruct", "write_outputs"]
 
-PRESETS = ("default", "fast", "paper")
+PRESETS = ("default", "fast", "paper", "steger")
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class ReconstructConfig:
 
     Attributes
     ----------
-    preset : {"default", "fast", "paper"}
+    preset : {"default", "fast", "paper", "steger"}
         Stripe detector preset (``lasercal.stripe.StripeConfig.preset``).
     localmap : LocalMapConfig
     occupancy : OccupancyConfig
@@ -183,7 +183,7 @@ class FramePipeline:
     ----------
     rig : Rig
         With a laser plane.
-    preset : {"default", "fast", "paper"}
+    preset : {"default", "fast", "paper", "steger"}
         Stripe detector preset.
     localmap : LocalMapConfig, optional
     crop_to_plane : bool

@@ -1,6 +1,6 @@
 """Find the laser stripe in an image: one sub-pixel centre per scanline, with its uncertainty.
 
-Two methods share one result type, :class:`StripeDetection`:
+Three methods share one result type, :class:`StripeDetection`:
 
 ``peak`` (presets ``default`` and ``fast``)
     A laser-colour score ``S = C - max(others)`` (``R - max(G, B)`` for a red laser), minus the
@@ -31,7 +31,19 @@ Two methods share one result type, :class:`StripeDetection`:
     scanline may then hold more than one point. On real images the stripe core saturates
     (``R = 255``) and the window rejects it (``../shared/paper-notes.md``).
 
-``region``, for both methods, limits the search to a rectangle of the image: a peak outside the
+``steger`` (preset ``steger``)
+    Steger's detector for wide or curved stripes: the Hessian of the Gaussian-smoothed colour
+    score gives each pixel the line's normal and the sub-pixel offset along it where the
+    derivative vanishes; the centre on each scanline is where the line's tangent crosses it,
+    and the strongest line point per scanline is kept (ambiguous ones rejected as above). It
+    measures at two scales: 2 px where the laser channel does not saturate, and
+    ``steger_sigma_px`` (5 px) where it does, since a clipped core widens the stripe and makes
+    its score dip. Scanlines within two scales of the image's ends are dropped. Its
+    ``sigma_px`` is the first-order pixel noise and the profile's scatter only: on renders the
+    centre errors are 1.5-2.7 times larger, mostly a -0.1 px bias of the large scale on
+    saturated close-range stripes (``benchmarks/bench_stripe.py``).
+
+``region``, for every method, limits the search to a rectangle of the image: a peak outside the
 part of the image where the rig's laser sheet can appear (below its vanishing line for the paper's
 rig, 44 % of a VGA frame; :func:`lasercal.triangulate.plane_region`) cannot be the stripe, and
 :class:`lasercal.reconstruct.FramePipeline` searches only there, in about half the time.
@@ -74,9 +86,11 @@ class StripeConfig:
 
     Parameters
     ----------
-    method : {"peak", "paper"}
+    method : {"peak", "paper", "steger"}
         ``peak``: colour score, adaptive level, centre of gravity (default). ``paper``: the RGB
-        window of eq 1-3 and the Hough transform of eq 4.
+        window of eq 1-3 and the Hough transform of eq 4. ``steger``: Steger's line detector
+        on the colour score (Gaussian derivatives, the Hessian's normal), for wide or curved
+        stripes.
     engine : {"opencv", "numpy"}
         ``opencv``: the fast implementation. ``numpy``: a deliberately straightforward numpy
         implementation of the same ``peak`` method (whole-image float64 arithmetic and
@@ -122,9 +136,13 @@ class StripeConfig:
         ``paper``: shortest segment and largest gap within one, pixels.
     hough_snap_px : float
         ``paper``: a scanline point within this distance of a Hough segment is on that line.
+    steger_sigma_px : float
+        ``steger``: scale of the Gaussian derivatives, pixels. Steger's condition for a
+        line of half-width ``w`` is ``sigma >= w / sqrt(3)``; a saturated core (close range)
+        widens the stripe, and its score dips in the middle, so it needs the larger scales.
     """
 
-    method: Literal["peak", "paper"] = "peak"
+    method: Literal["peak", "paper", "steger"] = "peak"
     engine: Literal["opencv", "numpy"] = "opencv"
     color: Literal["red", "green", "blue", "gray"] = "red"
     orientation: Literal["auto", "horizontal", "vertical"] = "auto"
@@ -144,9 +162,10 @@ class StripeConfig:
     hough_min_length_px: float = 20.0
     hough_max_gap_px: float = 5.0
     hough_snap_px: float = 2.0
+    steger_sigma_px: float = 5.0
 
     def __post_init__(self) -> None:
-        _choice("method", self.method, ("peak", "paper"))
+        _choice("method", self.method, ("peak", "paper", "steger"))
         _choice("engine", self.engine, ("opencv", "numpy"))
         _choice("color", self.color, ("red", "green", "blue", "gray"))
         _choice("orientation", self.orientation, ("auto", "horizontal", "vertical"))
@@ -164,20 +183,24 @@ class StripeConfig:
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"StripeConfig.{name}: expected a finite value >= 0, got {value}")
+        if not (np.isfinite(self.steger_sigma_px) and 0.5 <= self.steger_sigma_px <= 20):
+            raise ValueError("StripeConfig.steger_sigma_px: expected 0.5 to 20 pixels, got "
+                             f"{self.steger_sigma_px}")
 
     @staticmethod
-    def preset(name: Literal["default", "fast", "paper"]) -> StripeConfig:
+    def preset(name: Literal["default", "fast", "paper", "steger"]) -> StripeConfig:
         """Return a named configuration.
 
         Parameters
         ----------
-        name : {"default", "fast", "paper"}
+        name : {"default", "fast", "paper", "steger"}
             ``default``: the ``peak`` method with automatic orientation and a smoothed peak
             search (real images). ``fast``: the same method for a horizontal stripe (the
             paper's rig), no smoothing and a sparser noise sample. Its window is as wide as
             the default's: the halo of a saturated core (close range) reaches +-8 px at the
             run's 10 % level, and a +-7 px window rejected those columns as too wide.
-            ``paper``: eq 1-4 as published.
+            ``paper``: eq 1-4 as published. ``steger``: Steger's detector at a 5 px scale,
+            which the close-range stripes of the renders need (``benchmarks/bench_stripe.py``).
 
         Returns
         -------
@@ -194,8 +217,10 @@ class StripeConfig:
             return StripeConfig(orientation="horizontal", smooth_px=1, noise_step=32)
         if name == "paper":
             return StripeConfig(method="paper")
+        if name == "steger":
+            return StripeConfig(method="steger")
         raise ValueError(f"StripeConfig.preset: unknown name {name!r}; "
-                         "expected 'default', 'fast' or 'paper'")
+                         "expected 'default', 'fast', 'paper' or 'steger'")
 
 
 def _choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
@@ -242,7 +267,8 @@ class StripeDetection:
         Standard deviation of the sub-pixel coordinate (sampling error: noise and speckle).
     strength : (N,) float64 array
         Peak height above the local background, score units (8-bit DN); ``paper``: the number
-        of mask pixels a loose point averages (1 for a point on a Hough line).
+        of mask pixels a loose point averages (1 for a point on a Hough line); ``steger``: the
+        second derivative across the line, ``-lam`` (DN per pixel squared).
     orientation : {"horizontal", "vertical"}
         Scan direction used (given or detected).
     n_scanlines : int
@@ -737,6 +763,147 @@ def _paper_line(seg: NDArray[np.float64], n_points: int) -> StripeLine:
 
 
 # ---------------------------------------------------------------------------------------------
+# Steger's line detector
+# ---------------------------------------------------------------------------------------------
+
+
+def _gauss_kernels(sigma: float) -> tuple[NDArray[np.float32], ...]:
+    """Sampled Gaussian and its first two derivatives, with exact discrete moments.
+
+    Normalised so that correlating (OpenCV's ``sepFilter2D``) a ramp ``x`` with the first gives
+    1 and a parabola ``x^2 / 2`` with the second gives 1: the responses are derivatives in
+    pixel units however coarse the sampling.
+    """
+    r = int(np.ceil(4.0 * sigma))
+    x = np.arange(-r, r + 1, dtype=np.float64)
+    g = np.exp(-0.5 * (x / sigma) ** 2)
+    g /= g.sum()
+    g1 = x * g
+    g1 /= np.sum(x * g1)
+    g2 = (x**2 - sigma**2) * g
+    g2 -= g2.mean()
+    g2 /= np.sum(0.5 * x**2 * g2)
+    return g.astype(np.float32), g1.astype(np.float32), g2.astype(np.float32)
+
+
+def _steger(image: NDArray[np.uint8], off: NDArray[np.uint8] | None,
+            cfg: StripeConfig) -> StripeDetection:
+    """Steger's detector (1998) on the colour score, one centre per scanline, at two scales.
+
+    The Hessian of the Gaussian-smoothed score gives, per pixel, the line's normal ``n`` (the
+    eigenvector of its most negative eigenvalue ``lam``) and the offset along it where the
+    derivative vanishes, ``t = -(grad . n) / lam``; a pixel holds a line point when that point
+    lies inside it (``|t n_i| <= 0.5``). The centre on the scanline is where the line's tangent
+    there crosses it; per scanline the strongest point (``-lam``) is kept, unless a point
+    farther than ``max_half_width_px`` reaches ``ambiguity`` of its strength.
+
+    Scale: a narrow stripe is measured best at a small scale, and a saturated one (wide, its
+    score dipping in the middle) needs ``sigma >= w / sqrt(3)``. Both run: ``sigma = 2 px``
+    where the laser channel does not saturate at the centre, ``steger_sigma_px`` where it does
+    or where the small scale finds nothing.
+    """
+    score = stripe_score(image, off=off, color=cfg.color).astype(np.float32)
+    chan = image if image.ndim == 2 or cfg.color == "gray" else image[:, :, _CHANNEL[cfg.color]]
+    noise = _noise(score, cfg.noise_step)
+    best = None
+    for orientation in ("horizontal", "vertical"):
+        if cfg.orientation not in ("auto", orientation):
+            continue
+        vertical = orientation == "vertical"
+        s = np.ascontiguousarray(score.T) if vertical else score
+        c = np.ascontiguousarray(chan.T) if vertical else chan
+        small_sigma = min(2.0, cfg.steger_sigma_px)
+        large = _steger_columns(s, cfg.steger_sigma_px, cfg, noise)
+        small = large if small_sigma == cfg.steger_sigma_px else \
+            _steger_columns(s, small_sigma, cfg, noise)
+        # the profile's own scatter at a lag beyond the smoothing along the line (4 sigma)
+        lag = max(cfg.profile_lag, int(np.ceil(4 * small_sigma)))
+        det = _finish(*_pick_scale(small, large, c), orientation, s.shape[1], noise,
+                      replace(cfg, profile_lag=lag))
+        if best is None or len(det) / det.n_scanlines > len(best) / best.n_scanlines:
+            best = det
+        if cfg.orientation == "auto" and len(det) >= 0.5 * det.n_scanlines:
+            break  # as the peak method: the horizontal pass is enough when it finds the stripe
+    assert best is not None
+    return best
+
+
+def _pick_scale(small: tuple[NDArray, ...], large: tuple[NDArray, ...], chan: NDArray
+                ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """Per column the small scale's centre, or the large one's where the core saturates."""
+    width = chan.shape[1]
+    out = np.full((3, width), np.nan)
+    have = np.zeros(width, bool)
+    for (scan, cen, var, st), is_small in ((large, False), (small, True)):
+        keep = np.ones(scan.size, bool)
+        if is_small:
+            row = np.clip(np.rint(cen).astype(np.intp), 1, chan.shape[0] - 2)
+            core = np.maximum(np.maximum(chan[row - 1, scan], chan[row, scan]),
+                              chan[row + 1, scan])
+            keep = core < 255
+        j = scan[keep]
+        out[0, j], out[1, j], out[2, j] = cen[keep], var[keep], st[keep]
+        have[j] = True
+    scan = np.flatnonzero(have)
+    return scan, out[0, scan], out[1, scan], out[2, scan]
+
+
+def _steger_columns(s: NDArray[np.float32], sigma: float, cfg: StripeConfig, noise: float
+                    ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """Steger points of a roughly horizontal line in ``s``: one sub-pixel row per column.
+
+    Returns the columns, their centres, the centres' variances (first order in the pixel
+    noise) and strengths ``-lam``.
+    """
+    height, width = s.shape
+    g, g1, g2 = _gauss_kernels(sigma)
+
+    def conv(kx: NDArray, ky: NDArray) -> NDArray[np.float32]:
+        return cv2.sepFilter2D(s, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_REFLECT_101)
+
+    def kernel_norm(k: NDArray) -> float:
+        return float(np.sqrt(np.sum(k.astype(np.float64) ** 2) * np.sum(g.astype(np.float64) ** 2)))
+
+    ryy = conv(g, g2).ravel()
+    # candidates: a second derivative across the line min_snr times its own noise
+    cand = np.flatnonzero(-ryy >= cfg.min_snr * noise * kernel_norm(g2))
+    rx, ry, rxx, rxy = (conv(kx, ky).ravel()[cand]
+                        for kx, ky in ((g1, g), (g, g1), (g2, g), (g1, g1)))
+    ryy = ryy[cand]
+    half_tr = 0.5 * (rxx + ryy)
+    lam = half_tr - np.sqrt(np.maximum(half_tr**2 - (rxx * ryy - rxy**2), 0.0))
+    nx, ny = rxy, lam - rxx  # eigenvector of lam
+    norm = np.hypot(nx, ny)
+    norm[norm == 0] = 1.0
+    nx, ny = nx / norm, ny / norm
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(rx * nx + ry * ny) / lam
+        row_off = t / ny  # along the tangent to the pixel's own column
+    inside = (np.abs(t * nx) <= 0.5) & (np.abs(t * ny) <= 0.5) & (np.abs(ny) >= 0.5)
+    strength = np.zeros(height * width, np.float32)
+    strength[cand[inside]] = -lam[inside]
+    strength = np.ascontiguousarray(strength.reshape(height, width).T)  # a row per column
+    i0 = np.argmax(strength, axis=1)
+    peak = strength[np.arange(width), i0]
+    # within 2 sigma of the image's ends the kernels see the mirrored image: a sloped line
+    # bends there (0.3-0.8 px errors on the last columns)
+    edge = int(np.ceil(2.0 * sigma))
+    ok = peak > 0
+    ok[:edge] = ok[width - edge:] = False
+    if cfg.ambiguity < 1.0:
+        second = _outside_max(strength, i0, int(cfg.max_half_width_px))
+        ok &= second < cfg.ambiguity * peak
+    scan = np.flatnonzero(ok)
+    at = np.full(height * width, -1, dtype=np.intp)
+    at[cand] = np.arange(cand.size)
+    k = at[i0[scan] * width + scan]
+    centre = i0[scan] + row_off[k].astype(np.float64)
+    # first order: t = -r_n / lam, and r_n's noise is the pixel noise times its kernel's norm
+    var = (noise * kernel_norm(g1) / (lam[k].astype(np.float64) * ny[k])) ** 2
+    return scan, centre, var, (-lam[k]).astype(np.float64)
+
+
+# ---------------------------------------------------------------------------------------------
 # entry point
 # ---------------------------------------------------------------------------------------------
 
@@ -802,7 +969,9 @@ def detect_stripe(
         crop = (slice(v0, v1), slice(u0, u1))
         image = np.ascontiguousarray(image[crop])  # a view when only rows are cut
         off = None if off is None else np.ascontiguousarray(off[crop])
-    det = _paper(image, config) if config.method == "paper" else _peak_method(image, off, config)
+    method = {"paper": lambda: _paper(image, config), "steger": lambda: _steger(image, off, config),
+              "peak": lambda: _peak_method(image, off, config)}[config.method]
+    det = method()
     return det if region is None or (v0, u0) == (0, 0) else _shifted(det, u0, v0)
 
 

@@ -18,7 +18,7 @@ def navigate(
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("nav"),
     fps: Annotated[float, typer.Option(min=0.1, help="Frame rate of the recording, Hz.")
     ] = 30.0,
-    preset: Annotated[str, typer.Option(help="Stripe detector: default, fast or paper.")
+    preset: Annotated[str, typer.Option(help="Stripe detector: default, fast, paper or steger.")
     ] = "default",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
     ] = False,

@@ -19,7 +19,7 @@ def reconstruct(
     poses: Annotated[Path | None, typer.Option(
         exists=True, dir_okay=False, help="Robot poses, CSV frame,t,x,y,theta (frame = input "
         "order). Without: every frame at the identity pose (a static sensor).")] = None,
-    preset: Annotated[str, typer.Option(help="Stripe detector: default, fast or paper.")
+    preset: Annotated[str, typer.Option(help="Stripe detector: default, fast, paper or steger.")
     ] = "default",
     crop: Annotated[bool, typer.Option(
         "--crop/--no-crop", help="Search only the image rows the rig's laser sheet can reach "
