@@ -11,6 +11,11 @@ straight-line distance (successful runs only).
 about 20-60 ms per frame at 320x240 on a shared 2-core machine, so the default runs the jittered
 Fig. 11 copies through the pipeline and the random worlds through the exact laser ray cast
 (``--random-sensor truth``), which feeds the same FrameMap to the same planners.
+
+Both planners keep obstacle returns in the odometry frame over the same horizon (the defaults
+of ``PolicyConfig.memory_*`` and ``DWAConfig.memory_*`` agree); ``--planners
+table1,dwa,dwa-short`` adds DWA with the shorter memory (3 s, 1.2 m) both used before the
+policy's committed detour. Failed runs are listed under each table with what they hit.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from lasercal.nav.reference import DWAConfig
 from lasercal.scene import Cylinder, Target, World
 from lasercal.sim import SimConfig, random_world, simulate
 from lasercal.worldfile import load_world
@@ -40,11 +46,17 @@ def jitter(world: World, rng: np.random.Generator, amount: float) -> World:
     return replace(world, cylinders=cyl, target=tgt)
 
 
+# "dwa-short": DWA with the 3 s / 1.2 m / every-4th-column memory of the first build
+SHORT_MEMORY = DWAConfig(memory_frames=90, memory_range_m=1.2, memory_stride=4)
+
+
 def run(worlds, planner, sensor, args):
     rows = []
     for i, w in enumerate(worlds):
-        cfg = SimConfig(planner=planner, sensor=sensor, frame_scale=args.frame_scale,
-                        time_limit_s=args.time_limit, rng=i)
+        extra = {"dwa": SHORT_MEMORY} if planner == "dwa-short" else {}
+        cfg = SimConfig(planner="dwa" if planner == "dwa-short" else planner, sensor=sensor,
+                        frame_scale=args.frame_scale, time_limit_s=args.time_limit, rng=i,
+                        **extra)
         t0 = time.perf_counter()
         res = simulate(w, config=cfg)
         rows.append({"world": i, "outcome": res.outcome, "time_s": res.time_s,
@@ -67,12 +79,23 @@ def summary(rows):
 
 def table(title, results):
     print(f"\n{title}")
-    print(f"{'planner':8s} {'n':>3s} {'success':>8s} {'collide':>8s} {'timeout':>8s} "
+    print(f"{'planner':9s} {'n':>3s} {'success':>8s} {'collide':>8s} {'timeout':>8s} "
           f"{'short':>6s} {'time s':>7s} {'path/L':>7s} {'wall s':>7s}")
     for name, s in results.items():
-        print(f"{name:8s} {s['n']:3d} {s['reached']:8.0%} {s['collision']:8.0%} "
+        print(f"{name:9s} {s['n']:3d} {s['reached']:8.0%} {s['collision']:8.0%} "
               f"{s['timeout']:8.0%} {s['stopped_short']:6.0%} {s['time_s']:7.1f} "
               f"{s['path_ratio']:7.2f} {s['wall_s']:7.0f}")
+
+
+def failures(rows_by_planner):
+    """List the runs that did not reach the target, with how they ended."""
+    for name, rows in rows_by_planner.items():
+        bad = [r for r in rows if r["outcome"] != "reached"]
+        if bad:
+            print(f"  {name} failures: " + "; ".join(
+                f"#{r['world']} {r['outcome']}"
+                + (f" ({r['end'][0]['with']})" if r["end"] and "with" in r["end"][0] else "")
+                for r in bad))
 
 
 def main():
@@ -84,7 +107,8 @@ def main():
                     help="sensor for the Fig. 11 copies")
     ap.add_argument("--random-sensor", default="truth", choices=("pipeline", "truth"),
                     help="sensor for the random worlds")
-    ap.add_argument("--planners", default="table1,dwa")
+    ap.add_argument("--planners", default="table1,dwa",
+                    help="comma-separated: table1, dwa, dwa-short (DWA with a 3 s memory)")
     ap.add_argument("--frame-scale", type=float, default=0.5, help="0.5: 320x240 frames")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per run")
     ap.add_argument("--seed", type=int, default=0)
@@ -109,6 +133,7 @@ def main():
         table(f"{name}: {len(worlds)} worlds, sensor={sensor}, "
               f"frame_scale={args.frame_scale}, limit {args.time_limit:.0f} s",
               {p: out[name][p]["summary"] for p in planners})
+        failures({p: out[name][p]["rows"] for p in planners})
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)

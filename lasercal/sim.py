@@ -458,9 +458,9 @@ class _Planner:
         if self.target_odom is not None:
             dx, dy = self.target_odom[0] - odom[0], self.target_odom[1] - odom[1]
             goal = (c * dx + s * dy, -s * dx + c * dy)
-        pc = cfg.policy
-        self.mem = remember_points(*self.mem, reading.frame_map, odom, frames=pc.memory_frames,
-                                   range_m=pc.memory_range_m, stride=pc.memory_stride)
+        dc = cfg.dwa
+        self.mem = remember_points(*self.mem, reading.frame_map, odom, frames=dc.memory_frames,
+                                   range_m=dc.memory_range_m, stride=dc.memory_stride)
         d = self.mem[0][self.mem[1] > 0] - odom[:2]   # this frame's points are in the scan
         mem_robot = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
         dwa = replace(cfg.dwa, period_s=1.0 / cfg.rate_hz, d_s=cfg.policy.d_s)

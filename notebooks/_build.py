@@ -598,8 +598,8 @@ for name, obs in cases.items():
           f"{d.reason}")'''),
     ("md", """
 `table1` is the rule alone. `decide` is what the robot runs: the same rule plus the target,
-obstacle memory, hysteresis and the handling of frames without a stripe, carried in a
-`PolicyState` from frame to frame. Here one frame each, from a fresh state, with a
+obstacle memory, a committed detour, footprint checks and the handling of frames without a
+stripe, carried in a `PolicyState` from frame to frame. Here one frame each, from a fresh state, with a
 target 3 m ahead, and the wheel speeds it commands."""),
     ("code", '''\
 from lasercal.plots.localmap import plot_birdseye

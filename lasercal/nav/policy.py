@@ -15,30 +15,50 @@ both are positive when the obstacles straddle the centre line, and a negative va
 side is already clear. ``d_p`` is a width (``>= 0``) and ``d_m = |y_mid|``. So "turn right if
 ``d̄_l >= d̄_r``" reads: go round on the side that needs the shorter detour.
 
-Additions, each a field of :class:`PolicyConfig`:
+Additions, each a field of :class:`PolicyConfig`. Table 1 decides from one frame and has no
+plan beyond it; in clutter that makes the robot swing left and right in front of the same
+obstacle and clip obstacles that have left the 56 deg field of view. The additions give it a
+short-lived map and a detour it commits to; Table 1 still decides *whether* to avoid, which
+side it prefers and when a gap is taken, and every decision keeps its reason and
+``d_l, d_r, d_p, d_m``.
 
 - *Cut sides*: an obstacle side cut by the image edge (paper Sec 5: "calculated from what the
-  vision system can observe") may continue beyond it, so its detour counts as unbounded in the
-  comparison and a turn in progress is kept; a wall filling the view otherwise makes the robot
-  swing left and right in front of it.
+  vision system can observe") may continue beyond it, so its detour counts as unbounded in
+  Table 1's comparison.
 - *Front corridor*: only obstacles within the safe distance that overlap the robot's swept
   corridor ``|y| <= width/2 + corridor_margin_m`` trigger avoidance (Table 1's "in front"); all
   obstacles within the safe distance enter ``d̄_l, d̄_r`` and the gaps.
-- *Hysteresis*: a turn keeps its direction unless the other side wins by ``hysteresis_m``;
-  without it a symmetric obstacle flips the choice every frame.
 - *Pre-determined direction*: Table 1's "continue along the current or a pre-determined
-  direction" is the heading the robot started with (odometry), steered back to with eq 22's
-  heading term while no target is known; without it a robot that turned away from an obstacle
-  never looks toward a target it has not yet seen.
-- *Obstacle memory*: the camera sees about 28 deg either side, so an obstacle being passed
-  leaves the view long before it is behind the robot. Obstacle returns of the last
-  ``memory_frames`` frames within ``memory_range_m`` are kept in the odometry frame; before
-  turning back toward the goal the robot checks that the straight segment of ``guard_length_m``
-  toward it clears every remembered point now out of view by half its width plus
-  ``guard_margin_m``, and otherwise keeps its heading (or, if that is blocked too, turns in
-  place). Points in view are left to Table 1.
-- *Clearing*: after an avoidance turn the robot keeps its heading for ``clear_hold_m`` of travel
-  before it turns back to the target, so the obstacle it just left the view of is not clipped.
+  direction" is the heading the robot started with (odometry); it is the goal while no target
+  is known.
+- *Obstacle memory*: every obstacle return of the scan is kept in the odometry frame, one per
+  ``memory_cell_m`` cell (the freshest), and forgotten beyond ``memory_range_m``, after
+  ``memory_frames`` or after ``memory_travel_m`` of motion (odometry drift grows with the
+  motion, rotation counted at half the width).
+- *Free heading*: a heading is free when no remembered point lies in the corridor of length
+  ``detour_lookahead_m`` and half-width ``width/2 + detour_margin_m`` along it (points within
+  ``near_radius_m`` of the robot get ``near_margin_m`` more: the camera sees no part of a
+  surface that close, so its seen points need not be its nearest). Headings are searched in
+  steps of ``heading_step_rad`` outward from the goal bearing, on each side of it.
+- *Committed detour*: when Table 1 says turn, or the way to the goal is blocked in the map,
+  the robot goes round on one side of the goal line, steering to the free heading nearest the
+  goal on that side (a turn, eq 21, when it is more than ``turn_tolerance_rad`` away, else
+  the heading term of eq 22). The side is Table 1's choice unless the map puts the other
+  side's free heading nearer the goal by ``side_margin_rad``; it is then kept until the robot
+  has travelled ``commit_travel_m`` without Table 1 seeing an obstacle in front, flipped only if
+  no heading on it is free or the other is better by ``flip_margin_rad`` (at most
+  ``max_flips`` times). The heading itself is kept while free unless a new one is nearer the
+  goal by ``heading_hysteresis_rad``. The detour ends when the way to the goal is free; a
+  Schmitt trigger (``clearance_slack_m``) keeps a point at the corridor's edge from starting
+  and ending detours in turn. This replaces the per-frame hysteresis on ``d̄_l - d̄_r``.
+- *Footprint checks*: any forward motion needs the corridor of ``swipe_length_m`` along the
+  heading clear by ``swipe_margin_m``, else the robot turns in place; a turn is made in place
+  when a point lies ahead within ``turn_clear_m``; and the robot never steers toward a
+  remembered point beside it out of view (``|x| <= side_reach_m``,
+  ``|y| < width/2 + side_margin_m``) but away from it by at least ``side_steer_rad``:
+  side-swipes on obstacles that have left the view.
+- *Clearing*: after a detour the robot may keep its heading for ``clear_hold_m`` of travel
+  (0 by default: the memory now covers what this was for).
 - *Target memory*: the target's position is kept in the odometry frame and used while it is out
   of view (turned away, or too close for the camera to see its foot).
 - *Missing stripe is danger*: with the sheet tilted down the floor always returns a stripe, so
@@ -46,9 +66,9 @@ Additions, each a field of :class:`PolicyConfig`:
   keeps its heading at reduced speed, then stops, then turns in place until the stripe returns.
   Columns toward the known target are exempt (``target_shadow_m``): a green marker returns
   little of a red laser.
-- *Close obstacle*: a front obstacle nearer than ``stop_distance_m`` makes the turn one in place.
 - *The target is no obstacle*: the marker post returns a stripe too; an obstacle whose middle
-  lies within ``target_exclusion_m`` of the known target position is left out of Table 1.
+  lies within ``target_exclusion_m`` of the known target position is left out of Table 1, and
+  returns that close to it are not remembered.
 """
 
 from __future__ import annotations
@@ -117,12 +137,8 @@ class PolicyConfig:
         is where the sheet grazes it, so a round obstacle is a little wider than it looks.
     gap_lookahead_m : float
         The virtual target sits this far beyond the nearer gap edge, on the gap's midline.
-    hysteresis_m : float
-        The turn direction flips only if the other side's detour is shorter by this much.
     clear_hold_m : float
-        Travel with the heading kept after an avoidance turn, metres.
-    stop_distance_m : float
-        A front obstacle nearer than this: turn in place.
+        Travel with the heading kept after a detour, metres.
     blind_fraction : float
         Fraction of corridor scan columns without any return that counts as a missing stripe.
     blind_slow_frames, blind_stop_frames : int
@@ -136,11 +152,43 @@ class PolicyConfig:
     target_exclusion_m : float
         Obstacles whose middle is this close to the known target are the target itself.
     memory_frames, memory_stride : int
-        Frames an obstacle return is remembered; keep every ``memory_stride``-th scan column.
+        Frames an obstacle return is remembered at most; keep every ``memory_stride``-th scan
+        column.
+    memory_travel_m : float
+        Motion (path length plus half the width times the rotation) after which a remembered
+        point is forgotten: odometry drift grows with it.
     memory_range_m : float
         Remembered points farther than this from the robot are forgotten.
-    guard_length_m, guard_margin_m : float
-        The segment checked toward the goal, and the clearance beyond half the width.
+    memory_cell_m : float
+        One remembered point (the freshest) per square cell of this side.
+    detour_lookahead_m, detour_margin_m : float
+        Length of the corridor a free heading needs and its clearance beyond half the width.
+    heading_step_rad : float
+        Step of the heading search.
+    heading_hysteresis_rad : float
+        A committed detour heading is replaced only by one this much nearer the goal.
+    clearance_slack_m : float
+        Schmitt trigger on the corridor clearance (module docstring).
+    turn_tolerance_rad : float
+        A detour heading farther than this from the current one is turned to (eq 21).
+    side_margin_rad, flip_margin_rad : float
+        The map overrides Table 1's side when the other side's free heading is this much
+        nearer the goal; a committed side flips when the other is better by ``flip_margin_rad``.
+    max_flips : int
+        Flips of the committed side allowed per detour for ``flip_margin_rad``.
+    commit_travel_m : float
+        The side is kept until the robot has travelled this far since Table 1 last saw an
+        obstacle in front (or the side was chosen).
+    swipe_length_m, swipe_margin_m : float
+        Corridor along the heading that forward motion needs clear, and its clearance beyond
+        half the width.
+    turn_clear_m : float
+        A point ahead nearer than this makes a turn one in place.
+    side_reach_m, side_margin_m, side_steer_rad : float
+        Remembered points out of view with ``|x| <= side_reach_m`` and
+        ``|y| < width/2 + side_margin_m`` are beside the robot: steer away by this much.
+    near_radius_m, near_margin_m : float
+        Points within ``near_radius_m`` need ``near_margin_m`` more clearance.
     target_shadow_m : float
         Half-width around the known target whose scan columns may lack a return (the marker
         is dark to the laser) without counting as a missing stripe.
@@ -152,9 +200,7 @@ class PolicyConfig:
     corridor_margin_m: float = 0.05
     gap_margin_m: float = 0.05
     gap_lookahead_m: float = 0.4
-    hysteresis_m: float = 0.25
-    clear_hold_m: float = 0.3
-    stop_distance_m: float = 0.3
+    clear_hold_m: float = 0.0
     blind_fraction: float = 0.5
     blind_slow_frames: int = 5
     blind_stop_frames: int = 15
@@ -163,11 +209,29 @@ class PolicyConfig:
     arrive_tolerance_m: float = 0.05
     target_exclusion_m: float = 0.3
     target_shadow_m: float = 0.15
-    memory_frames: int = 90
-    memory_stride: int = 4
-    memory_range_m: float = 1.2
-    guard_length_m: float = 0.45
-    guard_margin_m: float = 0.08
+    memory_frames: int = 900
+    memory_travel_m: float = 4.0
+    memory_stride: int = 1
+    memory_range_m: float = 1.5
+    memory_cell_m: float = 0.03
+    detour_lookahead_m: float = 0.8
+    detour_margin_m: float = 0.05
+    heading_step_rad: float = 0.0873
+    heading_hysteresis_rad: float = 0.175
+    clearance_slack_m: float = 0.03
+    turn_tolerance_rad: float = 0.25
+    side_margin_rad: float = 0.2
+    flip_margin_rad: float = 1.5
+    max_flips: int = 2
+    commit_travel_m: float = 0.6
+    swipe_length_m: float = 0.3
+    swipe_margin_m: float = 0.02
+    turn_clear_m: float = 0.35
+    side_reach_m: float = 0.25
+    side_margin_m: float = 0.12
+    side_steer_rad: float = 0.15
+    near_radius_m: float = 0.35
+    near_margin_m: float = 0.04
 
     def __post_init__(self) -> None:
         for name in ("robot_width_m", "safe_distance_m", "cruise_wheel_speed_rad_s"):
@@ -175,8 +239,11 @@ class PolicyConfig:
                 raise ValueError(f"PolicyConfig.{name}: expected > 0, got {getattr(self, name)}")
         if not 0.0 <= self.blind_speed_scale <= 1.0:
             raise ValueError("PolicyConfig.blind_speed_scale: expected a value in [0, 1]")
-        if self.d_s < 0 or self.hysteresis_m < 0 or self.clear_hold_m < 0:
-            raise ValueError("PolicyConfig: d_s, hysteresis_m and clear_hold_m must be >= 0")
+        if self.d_s < 0 or self.clear_hold_m < 0:
+            raise ValueError("PolicyConfig: d_s and clear_hold_m must be >= 0")
+        if not (0 < self.heading_step_rad <= np.pi / 4 and self.detour_lookahead_m > 0):
+            raise ValueError("PolicyConfig: heading_step_rad must be in (0, pi/4] and "
+                             "detour_lookahead_m > 0")
 
 
 @dataclass(frozen=True)
@@ -186,11 +253,11 @@ class PolicyState:
     Parameters
     ----------
     turn : {"left", "right"} or None
-        Direction of the current or last avoidance turn.
+        Side of the goal line of the detour in progress (None: no detour).
     turn_frames : int
-        Frames the current turn has lasted.
+        Frames the detour has lasted.
     clear_from : (2,) tuple or None
-        Odometry position where the last avoidance ended (heading kept from there).
+        Odometry position where the last detour ended (heading kept from there).
     target_odom : (2,) tuple or None
         Last known target position in the odometry frame, metres.
     blind_frames : int
@@ -201,10 +268,24 @@ class PolicyState:
         Remembered obstacle returns, odometry frame, metres (treat as read-only).
     memory_age : (M,) int array
         Frames since each was seen.
+    memory_travel : (M,) float array
+        ``travel_m`` when each was seen.
+    travel_m : float
+        Motion so far (path length plus half the width times the rotation), metres.
+    detour_heading : float or None
+        Committed detour heading, odometry frame, radians.
+    last_pose : (3,) tuple or None
+        The previous call's odometry pose.
     view_rad : (2,) tuple
         Bearings of the field of view's edges in the last frame (right, left), radians.
     arrived : bool
         The target was reached; the robot stays stopped.
+    flips : int
+        Flips of the committed side in this detour.
+    last_side : {"left", "right"} or None
+        Side of the last detour (kept for ``commit_travel_m``).
+    trigger_from : (2,) tuple or None
+        Odometry position where Table 1 last saw an obstacle in front or the side was chosen.
     """
 
     turn: str | None = None
@@ -215,8 +296,15 @@ class PolicyState:
     heading_odom: float | None = None
     memory_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     memory_age: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int_), repr=False)
+    memory_travel: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    travel_m: float = 0.0
+    detour_heading: float | None = None
+    last_pose: tuple[float, float, float] | None = None
     view_rad: tuple[float, float] = (0.0, 0.0)
     arrived: bool = False
+    flips: int = 0
+    last_side: str | None = None
+    trigger_from: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -352,7 +440,7 @@ def decide(
     odom_pose: ArrayLike,
     config: PolicyConfig = PolicyConfig(),
 ) -> tuple[NavDecision, PolicyState]:
-    """One frame of the navigation policy: Table 1 with memory, hysteresis and blind handling.
+    """One frame of the navigation policy: Table 1 with memory, a committed detour, blind handling.
 
     Parameters
     ----------
@@ -363,7 +451,8 @@ def decide(
     state : PolicyState
         The previous frame's state (``PolicyState()`` at the start).
     odom_pose : (3,) float array
-        Dead-reckoned pose ``(x, y, theta)`` used to remember the target and the clearing travel.
+        Dead-reckoned pose ``(x, y, theta)`` used to remember the target, the obstacles and the
+        travel.
     config : PolicyConfig
 
     Returns
@@ -396,12 +485,94 @@ def decide(
     if _is_blind(frame_map, config, goal):
         return _blind_decision(state, goal, config)
     state = replace(state, blind_frames=0)
-    raw = table1(_not_target(frame_map.obstacles, goal, config), config=config)
-    if raw.kind in (Decision.TURN_LEFT, Decision.TURN_RIGHT):
-        return _turn_with_hysteresis(raw, state, frame_map, config)
-    if raw.kind is Decision.PASS_GAP:
-        return raw, replace(state, turn=None, turn_frames=0, clear_from=None)
-    return _free_decision(state, goal, pose, config)
+    obstacles = _not_target(frame_map.obstacles, goal, config)
+    raw = table1(obstacles, config=config)
+    pts, unseen = _map_points(state, pose)
+    decision, state = _avoid(raw, state, goal, pose, pts, config)
+    return _side_guard(decision, pts[unseen], config), state
+
+
+def _avoid(raw: NavDecision, state: PolicyState, goal: tuple[float, float] | None,
+           pose: np.ndarray, pts: np.ndarray,
+           config: PolicyConfig) -> tuple[NavDecision, PolicyState]:
+    """Table 1's gap, the free way to the goal, or a committed detour."""
+    if raw.kind is Decision.PASS_GAP and not _swipe(pts, 0.0, config):
+        return raw, _end_episode(state, pose, clear=False)
+    if raw.kind is Decision.KEEP_HEADING:
+        bearing, dist = _goal_bearing(state, goal, pose)
+        length = min(config.detour_lookahead_m, dist)
+        # Schmitt trigger: a detour in progress ends only with the full clearance toward the
+        # goal; free travel starts a detour only when the clearance is short by the slack
+        half = _half(config, pts) - (0.0 if state.turn is not None
+                                     else config.clearance_slack_m)
+        if not _blocked_headings(pts, np.array([bearing]), length, half)[0]:
+            return _free_decision(state, goal, pose, pts, config)
+    return _detour(raw, state, goal, pose, pts, config)
+
+
+def _side_guard(decision: NavDecision, unseen: np.ndarray,
+                config: PolicyConfig) -> NavDecision:
+    """Never steer toward remembered points beside the robot (out of view): a side-swipe.
+
+    A point beside the footprint (``|x| <= side_reach_m``, ``|y| < width/2 + side_margin_m``)
+    is one seen point of a surface whose nearer part the camera cannot see, so a forward
+    motion curving toward it may clip it: steer away by ``side_steer_rad`` instead (straight
+    on if both sides have such points), and turn in place rather than on an arc.
+    """
+    beside = (np.abs(unseen[:, 0]) <= config.side_reach_m) & (
+        np.abs(unseen[:, 1]) < config.robot_width_m / 2 + config.side_margin_m)
+    left, right = bool(np.any(beside & (unseen[:, 1] > 0))), bool(np.any(beside
+                                                                       & (unseen[:, 1] < 0)))
+    if not (left or right) or decision.forward_scale == 0.0:
+        return decision
+    k = decision.kind
+    if k in (Decision.TURN_LEFT, Decision.TURN_RIGHT):
+        if (k is Decision.TURN_LEFT and left) or (k is Decision.TURN_RIGHT and right):
+            return replace(decision, forward_scale=0.0,
+                           reason=decision.reason + "; point beside: in place")
+        return decision
+    if k is Decision.KEEP_HEADING:
+        steer = decision.heading_error
+    elif decision.goal_robot is not None:
+        steer = float(np.arctan2(decision.goal_robot[1], decision.goal_robot[0]))
+    else:
+        return decision
+    if left and right:
+        away = 0.0
+    elif k is Decision.KEEP_HEADING:      # at least side_steer_rad away from the points
+        away = min(steer, -config.side_steer_rad) if left else max(steer, config.side_steer_rad)
+    elif (steer > 0 and left) or (steer < 0 and right):
+        away = -config.side_steer_rad if left else config.side_steer_rad
+    else:
+        return decision
+    if away == steer:
+        return decision
+    side = "both sides" if left and right else ("left" if left else "right")
+    return NavDecision(Decision.KEEP_HEADING, f"{decision.reason}; remembered point beside "
+                       f"on the {side}: steer away", d_l_bar=decision.d_l_bar,
+                       d_r_bar=decision.d_r_bar, sides=decision.sides,
+                       any_cut=decision.any_cut, heading_error=away)
+
+
+def _half(config: PolicyConfig, pts: np.ndarray | None = None) -> float | np.ndarray:
+    """Half-width of the corridor a heading must keep clear, per point if ``pts`` is given.
+
+    Points within ``near_radius_m`` of the robot get ``near_margin_m`` more: the camera sees
+    none of a surface that close, so its seen points may not be its nearest.
+    """
+    base = config.robot_width_m / 2 + config.detour_margin_m
+    if pts is None:
+        return base
+    near = np.hypot(pts[:, 0], pts[:, 1]) < config.near_radius_m
+    return base + config.near_margin_m * near
+
+
+def _goal_bearing(state: PolicyState, goal: tuple[float, float] | None,
+                  pose: np.ndarray) -> tuple[float, float]:
+    """Bearing (robot frame) and distance of the goal: the target, else the start heading."""
+    if goal is not None:
+        return float(np.arctan2(goal[1], goal[0])), float(np.hypot(*goal))
+    return float(np.angle(np.exp(1j * ((state.heading_odom or 0.0) - pose[2])))), np.inf
 
 
 def _not_target(obstacles: Any, goal: tuple[float, float] | None,
@@ -415,15 +586,19 @@ def _not_target(obstacles: Any, goal: tuple[float, float] | None,
 
 def _remember_obstacles(state: PolicyState, frame_map: Any | None, pose: np.ndarray,
                         goal: tuple[float, float] | None, config: PolicyConfig) -> PolicyState:
-    xy, age = state.memory_xy, state.memory_age + 1
-    keep = (age < config.memory_frames) & (
+    travel = state.travel_m
+    if state.last_pose is not None:   # odometry drift grows with the motion, not the time
+        last = np.asarray(state.last_pose)
+        travel += float(np.hypot(*(pose[:2] - last[:2])) + config.robot_width_m / 2 * abs(
+            np.angle(np.exp(1j * (pose[2] - last[2])))))
+    xy, age, seen = state.memory_xy, state.memory_age + 1, state.memory_travel
+    keep = (age < config.memory_frames) & (travel - seen < config.memory_travel_m) & (
         np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1]) < config.memory_range_m)
-    xy, age = xy[keep], age[keep]
+    xy, age, seen = xy[keep], age[keep], seen[keep]
     view = state.view_rad
     if frame_map is not None and len(frame_map.scan_bearing_rad):
         b = np.asarray(frame_map.scan_bearing_rad, float)
         view = (float(b.min()), float(b.max()))
-    state = replace(state, view_rad=view)
     if frame_map is not None:
         obst = np.asarray(frame_map.scan_hit, bool) & ~np.asarray(frame_map.scan_floor, bool)
         idx = np.flatnonzero(obst)[::max(1, config.memory_stride)]
@@ -435,28 +610,144 @@ def _remember_obstacles(state: PolicyState, frame_map: Any | None, pose: np.ndar
         c, s = np.cos(pose[2]), np.sin(pose[2])
         new = np.column_stack([pose[0] + c * p[:, 0] - s * p[:, 1],
                                pose[1] + s * p[:, 0] + c * p[:, 1]])
-        xy = np.concatenate([xy, new])
-        age = np.concatenate([age, np.zeros(len(new), np.int_)])
-    return replace(state, memory_xy=xy, memory_age=age)
+        xy = np.concatenate([new, xy])
+        age = np.concatenate([np.zeros(len(new), np.int_), age])
+        seen = np.concatenate([np.full(len(new), travel), seen])
+    if config.memory_cell_m > 0 and len(xy):  # one point per cell, the freshest (first)
+        _, first = np.unique(np.floor(xy / config.memory_cell_m).astype(np.int64), axis=0,
+                             return_index=True)
+        first.sort()
+        xy, age, seen = xy[first], age[first], seen[first]
+    return replace(state, memory_xy=xy, memory_age=age, memory_travel=seen, view_rad=view,
+                   travel_m=travel, last_pose=(float(pose[0]), float(pose[1]), float(pose[2])))
 
 
-def _blocked(state: PolicyState, pose: np.ndarray, angle: float, config: PolicyConfig) -> bool:
-    """Whether a remembered point out of view lies in the corridor of the segment to ``angle``.
+def _map_points(state: PolicyState, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Remembered obstacle returns in the robot frame (this frame's included) and which are unseen.
 
-    Points inside the current field of view are this frame's business (Table 1), so only those
-    beside or behind the view count: the guard covers what the camera cannot see.
+    Returns ``(pts, unseen)``: (M, 2) metres, and (M,) True for points outside this frame's
+    field of view (remembered, not seen now).
     """
-    if len(state.memory_xy) == 0:
-        return False
     d = state.memory_xy - pose[:2]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    pts = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
     lo, hi = state.view_rad
-    rel = np.angle(np.exp(1j * (np.arctan2(d[:, 1], d[:, 0]) - pose[2])))
-    d = d[(rel < lo) | (rel > hi)]
-    a = pose[2] + angle
-    along = np.clip(d @ [np.cos(a), np.sin(a)], 0.0, config.guard_length_m)
-    foot = along[:, None] * [np.cos(a), np.sin(a)]
-    gap = np.hypot(*(d - foot).T)
-    return bool(np.any(gap < config.robot_width_m / 2 + config.guard_margin_m))
+    bearing = np.arctan2(pts[:, 1], pts[:, 0])
+    return pts, (bearing < lo) | (bearing > hi)
+
+
+def _blocked_headings(pts: np.ndarray, angles: np.ndarray, length: float,
+                      half: float | np.ndarray) -> np.ndarray:
+    """Per heading (robot frame, rad): a point lies in the corridor of ``length``, ``half``."""
+    if len(pts) == 0:
+        return np.zeros(len(angles), bool)
+    ca, sa = np.cos(angles), np.sin(angles)
+    along = pts[:, :1] * ca + pts[:, 1:] * sa                    # (M, A)
+    lateral = np.abs(pts[:, 1:] * ca - pts[:, :1] * sa)
+    h = np.broadcast_to(np.asarray(half, dtype=np.float64), (len(pts),))[:, None]
+    return np.any((along >= 0) & (along <= length) & (lateral < h), axis=0)
+
+
+def _swipe(pts: np.ndarray, angle: float, config: PolicyConfig) -> bool:
+    """The footprint would touch a known point within ``swipe_length_m`` along ``angle``."""
+    half = config.robot_width_m / 2 + config.swipe_margin_m
+    return bool(_blocked_headings(pts, np.array([angle]), config.swipe_length_m, half)[0])
+
+
+def _free_heading(pts: np.ndarray, bearing: float, side: str,
+                  config: PolicyConfig) -> float | None:
+    """The free heading nearest the goal bearing on one side of it (robot frame), or None."""
+    n = int(np.pi / config.heading_step_rad)
+    sign = 1.0 if side == "left" else -1.0
+    cand = np.angle(np.exp(1j * (bearing + sign * config.heading_step_rad * np.arange(n))))
+    blocked = _blocked_headings(pts, cand, config.detour_lookahead_m, _half(config, pts))
+    free = np.flatnonzero(~blocked)
+    return None if free.size == 0 else float(cand[free[0]])
+
+
+def _detour_side(raw: NavDecision, state: PolicyState, pose: np.ndarray,
+                 heads: dict[str, float | None], bearing: float,
+                 config: PolicyConfig) -> tuple[str | None, int, str]:
+    """The side to pass on: committed, or chosen from Table 1, the goal and the map."""
+    def cost(side: str) -> float:
+        h = heads[side]
+        return np.inf if h is None else abs(float(np.angle(np.exp(1j * (h - bearing)))))
+
+    other = {"left": "right", "right": "left"}
+    recent = state.trigger_from is not None and np.hypot(
+        pose[0] - state.trigger_from[0], pose[1] - state.trigger_from[1]) \
+        < config.commit_travel_m
+    committed = state.turn if state.turn is not None else state.last_side
+    if recent and committed is not None:            # the same obstacle: keep the side
+        side, flips = committed, state.flips
+        if heads[side] is None or (flips < config.max_flips and cost(side) > cost(other[side])
+                                   + config.flip_margin_rad):
+            if heads[other[side]] is None:
+                return None, flips, "boxed in"
+            return other[side], flips + 1, f"committed side {side} blocked: flip"
+        return side, flips, f"committed to the {side}"
+    if raw.kind in (Decision.TURN_LEFT, Decision.TURN_RIGHT):
+        pref, why = ("left" if raw.kind is Decision.TURN_LEFT else "right"), "Table 1's side"
+    elif state.turn is not None:
+        pref, why = state.turn, "side kept"
+    else:
+        pref, why = ("left" if cost("left") <= cost("right") else "right"), "nearer the goal"
+    if cost(pref) > cost(other[pref]) + config.side_margin_rad:
+        pref, why = other[pref], "the goal and the map prefer it"
+    if heads[pref] is None:
+        return None, 0, "boxed in"
+    return pref, 0, why
+
+
+def _detour(raw: NavDecision, state: PolicyState, goal: tuple[float, float] | None,
+            pose: np.ndarray, pts: np.ndarray,
+            config: PolicyConfig) -> tuple[NavDecision, PolicyState]:
+    """Go round: steer to the free heading nearest the goal on the committed side."""
+    bearing, _ = _goal_bearing(state, goal, pose)
+    heads = {side: _free_heading(pts, bearing, side, config)
+             for side in ("left", "right")}
+    committed_before = state.turn
+    side, flips, why = _detour_side(raw, state, pose, heads, bearing, config)
+    base = raw.reason if raw.kind is not Decision.KEEP_HEADING else \
+        "remembered obstacle toward the goal"
+    if side is None:                                 # nothing free: turn in place, Table 1's way
+        turn = "right" if raw.kind is Decision.TURN_RIGHT else (state.turn or "left")
+        kind = Decision.TURN_LEFT if turn == "left" else Decision.TURN_RIGHT
+        return (replace(raw, kind=kind, reason=f"{base}; boxed in: turn in place",
+                        forward_scale=0.0), replace(state, turn=turn, turn_frames=0))
+    rel = heads[side]
+    assert rel is not None
+    if state.detour_heading is not None and side == committed_before:
+        kept = float(np.angle(np.exp(1j * (state.detour_heading - pose[2]))))
+        free = not _blocked_headings(pts, np.array([kept]), config.detour_lookahead_m,
+                                     _half(config, pts) - config.clearance_slack_m)[0]
+        gain = abs(np.angle(np.exp(1j * (kept - bearing)))) - abs(
+            np.angle(np.exp(1j * (rel - bearing))))
+        if free and gain < config.heading_hysteresis_rad:   # keep the committed heading
+            rel = kept
+    reason = f"{base}; detour {side} of the goal ({why}), heading {np.degrees(rel):+.0f} deg"
+    state = replace(state, turn=side, flips=flips, turn_frames=state.turn_frames + 1,
+                    clear_from=None, detour_heading=float(pose[2] + rel))
+    if raw.kind in (Decision.TURN_LEFT, Decision.TURN_RIGHT) or side != committed_before:
+        state = replace(state, trigger_from=(float(pose[0]), float(pose[1])))
+    if abs(rel) > config.turn_tolerance_rad or _swipe(pts, 0.0, config):
+        kind = Decision.TURN_LEFT if rel > 0 else Decision.TURN_RIGHT
+        near = np.hypot(pts[:, 0], pts[:, 1]) < config.turn_clear_m
+        close = bool(np.any(near & (pts[:, 0] > 0))) or _swipe(pts, 0.0, config)
+        return (replace(raw, kind=kind, reason=reason + ("; too close: in place" if close
+                                                         else ""),
+                        forward_scale=0.0 if close else 1.0), state)
+    return (replace(raw, kind=Decision.KEEP_HEADING, reason=reason, heading_error=rel,
+                    goal_robot=None, forward_scale=1.0), state)
+
+
+def _end_episode(state: PolicyState, pose: np.ndarray, *, clear: bool) -> PolicyState:
+    """A detour is over: remember its side for ``commit_travel_m``, reset the counters."""
+    here = (float(pose[0]), float(pose[1]))
+    if state.turn is None:
+        return replace(state, turn_frames=0, flips=0)
+    return replace(state, last_side=state.turn, turn=None, turn_frames=0, detour_heading=None,
+                   flips=0, clear_from=here if clear else None)
 
 
 def _remember_target(
@@ -524,66 +815,28 @@ def _blind_decision(
             replace(state, turn=direction))
 
 
-def _turn_with_hysteresis(
-    raw: NavDecision, state: PolicyState, frame_map: Any, config: PolicyConfig
-) -> tuple[NavDecision, PolicyState]:
-    want = "left" if raw.kind is Decision.TURN_LEFT else "right"
-    margin = abs(raw.d_l_bar - raw.d_r_bar)
-    if raw.any_cut:  # a cut side makes the comparison a guess: keep a turn in progress
-        margin = 0.0
-    keep = state.turn is not None and state.turn != want and margin < config.hysteresis_m
-    direction, reason = (state.turn, f"{raw.reason}; hysteresis keeps {state.turn}") if keep \
-        else (want, raw.reason)
-    frames = state.turn_frames + 1 if direction == state.turn else 1
-    kind = Decision.TURN_LEFT if direction == "left" else Decision.TURN_RIGHT
-    half = config.robot_width_m / 2 + config.corridor_margin_m
-    close = any(o.near_m < config.stop_distance_m and o.right_m <= half and o.left_m >= -half
-                for o in frame_map.obstacles)  # the target too: never drive into the post
-    decision = replace(raw, kind=kind, reason=reason + ("; too close: in place" if close else ""),
-                       forward_scale=0.0 if close else 1.0)
-    return decision, replace(state, turn=direction, turn_frames=frames, clear_from=None)
-
-
 def _free_decision(
-    state: PolicyState, goal: tuple[float, float] | None, pose: np.ndarray, config: PolicyConfig
+    state: PolicyState, goal: tuple[float, float] | None, pose: np.ndarray, pts: np.ndarray,
+    config: PolicyConfig
 ) -> tuple[NavDecision, PolicyState]:
-    if state.turn is not None and state.turn_frames > 0:
-        state = replace(state, turn_frames=0, clear_from=(float(pose[0]), float(pose[1])))
-    desired = float(np.arctan2(goal[1], goal[0])) if goal is not None else float(
-        np.angle(np.exp(1j * ((state.heading_odom or 0.0) - pose[2]))))
-    clearing = False
+    """Nothing in front and the way to the goal clear: end a detour, clear, go to the goal."""
+    if state.turn is not None:
+        state = _end_episode(state, pose, clear=True)
+    bearing, _ = _goal_bearing(state, goal, pose)
     if state.clear_from is not None:
         travelled = float(np.hypot(pose[0] - state.clear_from[0], pose[1] - state.clear_from[1]))
-        clearing = travelled < config.clear_hold_m
-    if clearing or _blocked(state, pose, desired, config):
-        if not _blocked(state, pose, 0.0, config):
-            why = "clearing the obstacle" if clearing else "remembered obstacle toward the goal"
-            return NavDecision(Decision.KEEP_HEADING, f"{why}: keep heading"), state
-        side = state.turn or _free_side(state, pose, config)   # one direction per episode
-        kind = Decision.TURN_LEFT if side == "left" else Decision.TURN_RIGHT
-        return NavDecision(kind, "remembered obstacle ahead: turn in place away from it",
-                           forward_scale=0.0), replace(state, turn=side)
-    # The avoidance episode is over: the next obstacle gets a fresh Table 1 choice.
-    state = replace(state, turn=None, turn_frames=0, clear_from=None)
+        if travelled < config.clear_hold_m and not _swipe(pts, 0.0, config):
+            return NavDecision(Decision.KEEP_HEADING, "clearing the obstacle: keep heading"), state
+        state = replace(state, clear_from=None)
+    if _swipe(pts, 0.0, config):   # the footprint would clip a point: face the goal first
+        kind = Decision.TURN_LEFT if bearing > 0 else Decision.TURN_RIGHT
+        return NavDecision(kind, "way to the goal clear, footprint not: turn in place",
+                           forward_scale=0.0), state
     if goal is not None:
         return (NavDecision(Decision.GO_TO_TARGET, "path clear, target known", goal_robot=goal,
                             d_s=config.d_s), state)
     return NavDecision(Decision.KEEP_HEADING, "path clear, no target known: pre-determined "
-                       "direction", heading_error=desired), state
-
-
-def _free_side(state: PolicyState, pose: np.ndarray, config: PolicyConfig) -> str:
-    """The side with less remembered obstacle nearby (closeness-weighted)."""
-    d = state.memory_xy - pose[:2]
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    y = -s * d[:, 0] + c * d[:, 1]
-    dist = np.hypot(d[:, 0], d[:, 1])
-    near = dist < config.memory_range_m
-    w = 1.0 / np.maximum(dist[near], 0.05)
-    left, right = float(w[y[near] > 0].sum()), float(w[y[near] <= 0].sum())
-    if abs(left - right) < 1e-9:
-        return state.turn or "left"
-    return "left" if left < right else "right"
+                       "direction", heading_error=bearing), state
 
 
 def wheel_command(

@@ -55,6 +55,12 @@ class DWAConfig:
         Use every ``point_stride``-th scan point (the scan is far denser than the arcs need).
     d_s, arrive_tolerance_m : float
         Stop ``d_s`` short of the goal; arrived within ``d_s + arrive_tolerance_m``.
+    memory_frames, memory_range_m, memory_stride : int, float, int
+        Obstacle memory of the closed loop (:func:`remember_points`): frames a return is kept,
+        the range beyond which it is dropped, every ``memory_stride``-th scan point. The
+        defaults are the Table 1 policy's horizon (``PolicyConfig``), so that the two planners
+        plan on the same remembered obstacles; 90 frames, 1.2 m and 4 are what both used
+        before the policy's committed detour.
     """
 
     max_speed_m_s: float = 0.4
@@ -74,6 +80,9 @@ class DWAConfig:
     point_stride: int = 4
     d_s: float = 0.3
     arrive_tolerance_m: float = 0.05
+    memory_frames: int = 900
+    memory_range_m: float = 1.5
+    memory_stride: int = 1
 
 
 @dataclass(frozen=True)
