@@ -199,8 +199,9 @@ class StripeConfig:
             paper's rig), no smoothing and a sparser noise sample. Its window is as wide as
             the default's: the halo of a saturated core (close range) reaches +-8 px at the
             run's 10 % level, and a +-7 px window rejected those columns as too wide.
-            ``paper``: eq 1-4 as published. ``steger``: Steger's detector at a 5 px scale,
-            which the close-range stripes of the renders need (``benchmarks/bench_stripe.py``).
+            ``paper``: eq 1-4 as published. ``steger``: Steger's detector at 2 px, and at 5 px
+            where the core saturates, as the renders' close-range stripes need
+            (``benchmarks/bench_stripe.py``).
 
         Returns
         -------
