@@ -1,9 +1,9 @@
 """Closed-loop simulation: render what the robot's camera sees, run the pipeline, drive the robot.
 
 Each step at ``rate_hz`` (30 Hz, the paper's rate): the renderer (:mod:`lasercal.render`, fast
-mode) draws the camera's view with the laser on; :func:`lasercal.stripe.detect_stripe` finds the
-stripe, :class:`lasercal.triangulate.Triangulator` and :class:`lasercal.localmap.LocalMapper`
-turn it into obstacles and a scan, :func:`lasercal.nav.target.detect_target` finds the marker;
+mode) draws the camera's view with the laser on; the pipeline of ``lasercal reconstruct``
+(:class:`lasercal.reconstruct.FramePipeline`: stripe, triangulation, local map) turns it into
+obstacles and a scan, :func:`lasercal.nav.target.detect_target` finds the marker;
 the planner (Table 1, :mod:`lasercal.nav.policy`, or the DWA reference,
 :mod:`lasercal.nav.reference`) sets the wheel speeds; exact differential-drive kinematics
 (:mod:`lasercal.nav.kinematics`) move the robot. The planner sees only odometry (the commanded
@@ -378,30 +378,21 @@ class _PipelineSensor:
     """Render the view, detect the stripe and the target, triangulate, build the local map."""
 
     def __init__(self, rig: Rig, world: World, config: SimConfig) -> None:
-        from lasercal.localmap import LocalMapper
+        from lasercal.reconstruct import FramePipeline
         from lasercal.render import Renderer
         from lasercal.render_config import DEFAULT_RENDER, LaserSpec
-        from lasercal.stripe import StripeConfig
-        from lasercal.triangulate import Triangulator, plane_region
 
         self.rig, self.world, self.config = rig, world, config
         render_cfg = DEFAULT_RENDER.fast() if config.render is None else config.render
         self.renderer = Renderer(rig.camera, config=render_cfg)
         self.laser = LaserSpec(plane=rig.laser, power=config.laser_power)
-        self.stripe_cfg = StripeConfig.preset(config.stripe_preset)
-        self.triangulator = Triangulator(rig)
-        self.mapper = LocalMapper(rig)
-        self.region = plane_region(rig)  # as reconstruct: where the sheet can appear
+        self.pipeline = FramePipeline(rig, preset=config.stripe_preset)  # as reconstruct
 
     def __call__(self, pose: NDArray, rng: np.random.Generator) -> _Reading:
-        from lasercal.stripe import detect_stripe
-
         T_wc = T_world_robot(*pose) @ self.rig.mount.T_robot_cam
         view = self.renderer.world_view(self.laser, self.world, T_wc, rng=rng,
                                         stripe_truth=False)  # the same image, 1-5 ms sooner
-        det = detect_stripe(view.image, config=self.stripe_cfg, region=self.region)
-        tri = self.triangulator(det.uv, sigma_px=det.sigma_px)
-        fm = self.mapper(tri, det.uv)
+        _, _, fm = self.pipeline(view.image)
         tgt = detect_target(view.image, self.rig.camera, mount=self.rig.mount,
                             config=self.config.target)
         return _Reading(fm, None if tgt is None else tgt.position_robot, view.image)
