@@ -60,6 +60,7 @@ documented defaults RMS(error / sigma_px) is 0.9-1.2 (``benchmarks/bench_stripe.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from collections.abc import Callable
 from typing import Literal
 
 import cv2
@@ -408,24 +409,22 @@ def _noise(score: NDArray[np.generic], step: int) -> float:
     return max(1.4826 * median / np.sqrt(2.0), 0.5)  # 0.5 DN: quantisation floor of 8 bits
 
 
-def _auto(score: NDArray, prof: NDArray, chan: NDArray, cfg: StripeConfig, noise: float,
-          noise_c: float, smooth) -> StripeDetection:
+def _auto(cfg: StripeConfig, detect: Callable[[Orientation], StripeDetection]
+          ) -> StripeDetection:
     """Detect in the configured orientation, or choose it (``orientation="auto"``).
 
     Auto: the horizontal detection is kept when it accepts at least half of the columns (the
     paper's rig: no extra cost); otherwise the vertical one is also run and the direction that
     accepts the larger fraction of its scanlines wins. Across a stripe the detector finds
     narrow peaks; along it, runs too long for the window, which it rejects (as it rejects wide
-    blobs such as lamps), so the right direction wins clearly.
+    blobs such as lamps), so the right direction wins clearly. Every method uses this rule.
     """
     if cfg.orientation != "auto":
-        o = cfg.orientation
-        return _peak(_scanlines(score, o), prof, chan, cfg, o, noise, noise_c, smooth)
-    hor = _peak(_scanlines(score, "horizontal"), prof, chan, cfg, "horizontal", noise, noise_c,
-                smooth)
+        return detect(cfg.orientation)
+    hor = detect("horizontal")
     if len(hor) >= 0.5 * hor.n_scanlines:
         return hor
-    ver = _peak(score, prof, chan, cfg, "vertical", noise, noise_c, smooth)
+    ver = detect("vertical")
     return hor if len(hor) / hor.n_scanlines >= len(ver) / ver.n_scanlines else ver
 
 
@@ -670,7 +669,8 @@ def _peak_method(image: NDArray[np.uint8], off: NDArray[np.uint8] | None,
     noise = _noise(score, cfg.noise_step)
     noise_c = _noise(prof, cfg.noise_step)
     smooth = _smooth_np if cfg.engine == "numpy" else _smooth_cv
-    return _auto(score, prof, chan, cfg, noise, noise_c, smooth)
+    return _auto(cfg, lambda o: _peak(_scanlines(score, o), prof, chan, cfg, o, noise, noise_c,
+                                      smooth))
 
 # ---------------------------------------------------------------------------------------------
 # the paper's method (eq 1-4)
@@ -686,8 +686,9 @@ def _paper(image: NDArray[np.uint8], cfg: StripeConfig) -> StripeDetection:
     mask = cv2.inRange(image, lower, upper)
     score, chan = _planes_cv(image, cfg.color)
     noise = _noise(score, cfg.noise_step)
-    orientation = _auto(score, chan, chan, replace(cfg, method="peak", profile_lag=0), noise,
-                        noise, _smooth_cv).orientation
+    peak_cfg = replace(cfg, method="peak", profile_lag=0)
+    orientation = _auto(cfg, lambda o: _peak(_scanlines(score, o), chan, chan, peak_cfg, o, noise,
+                                             noise, _smooth_cv)).orientation
     segs = cv2.HoughLinesP(mask, 1.0, np.pi / 180.0, int(cfg.hough_threshold),
                            minLineLength=cfg.hough_min_length_px, maxLineGap=cfg.hough_max_gap_px)
     segs = np.zeros((0, 4)) if segs is None else segs.reshape(-1, 4).astype(np.float64)
@@ -806,27 +807,23 @@ def _steger(image: NDArray[np.uint8], off: NDArray[np.uint8] | None,
     score = stripe_score(image, off=off, color=cfg.color).astype(np.float32)
     chan = image if image.ndim == 2 or cfg.color == "gray" else image[:, :, _CHANNEL[cfg.color]]
     noise = _noise(score, cfg.noise_step)
-    best = None
-    for orientation in ("horizontal", "vertical"):
-        if cfg.orientation not in ("auto", orientation):
-            continue
-        vertical = orientation == "vertical"
-        s = np.ascontiguousarray(score.T) if vertical else score
-        c = np.ascontiguousarray(chan.T) if vertical else chan
-        small_sigma = min(2.0, cfg.steger_sigma_px)
-        large = _steger_columns(s, cfg.steger_sigma_px, cfg, noise)
-        small = large if small_sigma == cfg.steger_sigma_px else \
-            _steger_columns(s, small_sigma, cfg, noise)
-        # the profile's own scatter at a lag beyond the smoothing along the line (4 sigma)
-        lag = max(cfg.profile_lag, int(np.ceil(4 * small_sigma)))
-        det = _finish(*_pick_scale(small, large, c), orientation, s.shape[1], noise,
-                      replace(cfg, profile_lag=lag))
-        if best is None or len(det) / det.n_scanlines > len(best) / best.n_scanlines:
-            best = det
-        if cfg.orientation == "auto" and len(det) >= 0.5 * det.n_scanlines:
-            break  # as the peak method: the horizontal pass is enough when it finds the stripe
-    assert best is not None
-    return best
+    return _auto(cfg, lambda o: _steger_pass(score, chan, cfg, noise, o))
+
+
+def _steger_pass(score: NDArray[np.float32], chan: NDArray, cfg: StripeConfig, noise: float,
+                 orientation: Orientation) -> StripeDetection:
+    """Both scales of :func:`_steger` in one scan direction."""
+    vertical = orientation == "vertical"
+    s = np.ascontiguousarray(score.T) if vertical else score
+    c = np.ascontiguousarray(chan.T) if vertical else chan
+    small_sigma = min(2.0, cfg.steger_sigma_px)
+    large = _steger_columns(s, cfg.steger_sigma_px, cfg, noise)
+    small = large if small_sigma == cfg.steger_sigma_px else \
+        _steger_columns(s, small_sigma, cfg, noise)
+    # the profile's own scatter at a lag beyond the smoothing along the line (4 sigma)
+    lag = max(cfg.profile_lag, int(np.ceil(4 * small_sigma)))
+    return _finish(*_pick_scale(small, large, c), orientation, s.shape[1], noise,
+                   replace(cfg, profile_lag=lag))
 
 
 def _pick_scale(small: tuple[NDArray, ...], large: tuple[NDArray, ...], chan: NDArray
