@@ -859,6 +859,7 @@ class Renderer:
         only over its bounding box). Sensor noise is added after gamma, in DN, drawn from a
         cached bank at a random offset, with the std the linear model gives at the frame's mean
         level: an approximation of the quality mode's per-pixel, level-dependent noise.
+        Pixels clipped at full scale stay at 255.
         """
         cfg = self.config
         H, W = gray.shape
@@ -875,8 +876,12 @@ class Renderer:
             self._add_colour(img, gray, flat, np.concatenate([c[1] for c in colour]), sig)
         dv, du = rng.integers(0, 32, size=2)
         sigma = float(self._dn_sigma[int(np.clip(dn.mean(), 0, 255))])
-        img = cv2.scaleAdd(self._noise_bank[dv:dv + H, du:du + W], sigma, img)
-        return cv2.convertScaleAbs(img)
+        # clipped at full scale (a stripe core): the signal is far beyond it, so noise cannot
+        # pull it below, as in the quality mode; noise on the clipped value would read 250-254
+        clipped = img > 254.5
+        img = cv2.convertScaleAbs(cv2.scaleAdd(self._noise_bank[dv:dv + H, du:du + W], sigma, img))
+        img[clipped] = 255
+        return img
 
     def _init_fast_sensor(self, H: int, W: int) -> None:
         cfg = self.config

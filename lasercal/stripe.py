@@ -14,9 +14,11 @@ Three methods share one result type, :class:`StripeDetection`:
     does (the score dips where a clipped core whitens; the channel is a clean plateau):
     background from the window's ends, an adaptive level ``bg + level * (peak - bg)``, the
     run of pixels above it around the peak, and the centre of gravity of the profile above
-    that level on the run. Where the laser channel saturates,
-    the centre is instead the midpoint of the two half-height crossings, interpolated on the
-    flanks, so a clipped plateau neither biases nor quantises it. Peaks weaker than
+    that level on the run. Where the laser channel saturates (255 within two pixels of the
+    peak, or 250 and more where the score dips: a white core that JPEG or demosaicing reads
+    just below full scale, whose score peaks on a flank), the centre is instead the midpoint
+    of the two half-height crossings of the plateau, interpolated on the flanks, so a clipped
+    plateau neither biases nor quantises it. Peaks weaker than
     ``min_peak`` or ``min_snr`` times the robust noise, peaks whose run reaches the window or
     the image edge (too wide to measure), and peaks with a second peak beyond the window
     within ``ambiguity`` of their height are rejected. It fails on a stripe wider than
@@ -79,6 +81,7 @@ __all__ = [
 
 Orientation = Literal["horizontal", "vertical"]
 _CHANNEL = {"red": 0, "green": 1, "blue": 2}
+_NEAR_FULL_SCALE = 250  # 8-bit laser channel values this high may be a clipped plateau
 
 
 @dataclass(frozen=True)
@@ -533,10 +536,17 @@ def _peak(score: NDArray, prof: NDArray, chan: NDArray, cfg: StripeConfig,
     # prof, chan: image layout, possibly a channel view (no copy), read through a 1-D view
     at = idx_c * n + rows if orientation == "horizontal" else flat
     chan_flat = _flat_view(chan)  # fancy indexing, not np.take: that copies a strided view
-    cs = chan_flat[at[:, c - 1:c + 2]]
-    # a saturated run holds its peak: test the centre only (three columns, not a reduction
-    # along the short axis, which numpy does slowly)
-    sat = np.maximum(np.maximum(cs[:, 0], cs[:, 1]), cs[:, 2]) >= 255
+    # a saturated run holds its peak, or lies within two pixels of it where the other channels
+    # clip too (a white core: the score dips there and peaks on a flank); test those five
+    # columns only (maxima of columns, not a reduction along the short axis: numpy is slow)
+    cs = chan_flat[at[:, c - 2:c + 3]]
+    top = np.maximum(np.maximum(np.maximum(cs[:, 0], cs[:, 1]), np.maximum(cs[:, 2], cs[:, 3])),
+                     cs[:, 4])
+    sat = top >= 255
+    j = np.flatnonzero((top >= _NEAR_FULL_SCALE) & ~sat)
+    if j.size:  # a plateau just below full scale (JPEG, demosaicing) counts where the score dips
+        dip = s_win[j, c - 2:c + 3] < 0.5 * s_win[j, c:c + 1]
+        sat[j] = np.any(dip & (cs[j] >= _NEAR_FULL_SCALE), axis=1)
     if prof is not chan:  # twin: the laser channel's difference, monotonic in the laser light
         v = _flat_view(prof)[at].astype(np.float32)
     else:
@@ -601,6 +611,22 @@ def _run(above: NDArray[np.bool_], c: int, lim: tuple[NDArray[np.int_], NDArray[
     return lo, hi, (lo <= lim[0]) | (hi >= lim[1])
 
 
+def _run_at(above: NDArray[np.bool_], anchor: NDArray[np.int_], c: int,
+            lim: tuple[NDArray[np.int_], NDArray[np.int_]]
+            ) -> tuple[NDArray[np.int_], NDArray[np.int_], NDArray[np.bool_]]:
+    """:func:`_run` around a per-row window column ``anchor`` (True there), relative to ``c``."""
+    above[:, 0] = above[:, -1] = False
+    r = np.arange(above.shape[0])
+    above[r, anchor] = True
+    start = above.copy()
+    start[:, 1:] &= ~above[:, :-1]
+    label = np.cumsum(start, axis=1)
+    mine = above & (label == label[r, anchor][:, None])
+    lo = np.argmax(mine, axis=1) - c
+    hi = above.shape[1] - 1 - np.argmax(mine[:, ::-1], axis=1) - c
+    return lo, hi, (lo <= lim[0]) | (hi >= lim[1])
+
+
 def _sum_pow(lo: NDArray[np.int_], hi: NDArray[np.int_]) -> tuple[NDArray, NDArray, NDArray]:
     """Count, sum and sum of squares of the integers lo..hi (closed forms)."""
     x = np.stack([hi, lo - 1]).astype(np.float64)  # both ends at once: half the operations
@@ -638,9 +664,13 @@ def _centre(v: NDArray[np.float32], sat: NDArray[np.bool_],
     ok = ~touches & (wsum > 0)
     j = np.flatnonzero(sat & ok)  # saturated scanlines only: usually a few
     if j.size:
-        vj, half = v[j], 0.5 * (bg[j] + peak[j])
-        lo2, hi2, touches2 = _run(vj > half[:, None], c, (lim[0][j], lim[1][j]))
+        vj = v[j]
+        # the plateau, not the peak column: where the other channels clip too (a white core)
+        # the colour score dips there and peaks on a flank, up to two pixels off the plateau
+        anchor = c - 2 + np.argmax(vj[:, c - 2:c + 3], axis=1)
         r = np.arange(j.size)
+        half = 0.5 * (bg[j] + vj[r, anchor])
+        lo2, hi2, touches2 = _run_at(vj > half[:, None], anchor, c, (lim[0][j], lim[1][j]))
         a0, a1 = vj[r, c + lo2 - 1], vj[r, c + lo2]  # outside, inside: left flank
         b0, b1 = vj[r, c + hi2 + 1], vj[r, c + hi2]
         dl, dr = np.maximum(a1 - a0, 1e-6), np.maximum(b1 - b0, 1e-6)

@@ -172,6 +172,23 @@ def test_fast_mode_agrees_with_quality_mode():
     assert np.median(diff) == 0 and diff.mean() < 0.5
 
 
+def test_fast_mode_keeps_a_clipped_stripe_core_at_full_scale():
+    # a navigation laser (power 60) clips the stripe core on obstacles; in quality mode its
+    # signal is far above full scale, so noise cannot pull it below 255, and fast mode must
+    # agree: a clipped value with noise on it reads 250-254 and hides the saturation the
+    # stripe detector keys on
+    cam = small_camera()
+    world, T = obstacle_world(), level_camera_pose(0.1, 0.05, 0.1)
+    laser = paper_laser(power=60.0)
+    q = Renderer(cam).world_view(laser, world, T, rng=0).image[..., 0]
+    f = Renderer(cam, config=DEFAULT_RENDER.fast()).world_view(laser, world, T, rng=0).image
+    red = f[..., 0]
+    assert (q == 255).sum() > 100 and (red == 255).sum() > 100
+    # near-full-scale values are rare in both: only the flanks of the clipped core pass there
+    for img in (q, red):
+        assert np.sum((img >= 250) & (img < 255)) < 0.2 * np.sum(img == 255)
+
+
 def test_stripe_centroid_matches_truth_without_speckle(small_renderer):
     # noiseless, no speckle, unsaturated: the on - off profile of a fronto-parallel white
     # surface is a symmetric Gaussian about the truth (asymmetry only from the sheet's 5 degree

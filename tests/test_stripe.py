@@ -56,6 +56,24 @@ def test_saturated_core_is_not_biased():
     assert abs(np.mean(det.centre - truth)) < 0.01
 
 
+@pytest.mark.parametrize("preset", ["default", "fast"])
+def test_white_core_read_just_below_full_scale(preset):
+    # a white core (all channels clip, the colour score dips to ~0 and peaks on the flanks)
+    # whose plateau reads 250-254, as after JPEG or demosaicing: the core is still saturated,
+    # and a centre taken on one flank of the score would be ~2 px off
+    truth = np.linspace(50.0, 51.0, 200)
+    img = stripe_image(truth, amp=2000.0, sigma=2.0, green=0.6).astype(np.int16)
+    core = img >= 255
+    assert core[..., 1].sum(axis=0).min() >= 3
+    img[core] -= np.random.default_rng(5).integers(0, 6, int(core.sum())).astype(np.int16)
+    det = detect_stripe(img.astype(np.uint8), config=StripeConfig.preset(preset))
+    assert len(det) == 200
+    # the half-height crossings of the red channel's plateau, as for a clean clip (< 0.1 px
+    # above); the wobble of the plateau moves the half level by ~1 DN of ~200 on the flank
+    err = det.centre - truth
+    assert np.max(np.abs(err)) < 0.15 and abs(np.mean(err)) < 0.02
+
+
 def test_sigma_px_is_honest_on_noise():
     truth = 60.0 + 8.0 * np.sin(np.linspace(0, 3, 640))
     errs, zs = [], []
