@@ -203,7 +203,12 @@ class SimResult:
         return float(np.hypot(*(np.subtract(self.world.target.position, self.poses[0, :2]))))
 
     def stages(self) -> list[str]:
-        """Decision names of the ``stage`` events, in order."""
+        """Names of the ``stage`` events, in order.
+
+        A stage is a decision held for five frames, except that every decision of one Table 1
+        detour (its turns and its steering) is the stage ``avoid_left`` or ``avoid_right``:
+        the paper's "turn left around the obstacle".
+        """
         return [e.detail["stage"] for e in self.events if e.kind == "stage"]
 
 
@@ -430,13 +435,15 @@ class _Planner:
         self.mem = (np.zeros((0, 2)), np.zeros(0, np.int_))
         self.heading0: float | None = None
 
-    def __call__(self, reading: _Reading, odom: NDArray) -> tuple[WheelCommand, str, str]:
+    def __call__(self, reading: _Reading, odom: NDArray) -> tuple[WheelCommand, str, str, str]:
+        """Wheel command, decision, stage (a detour's side, else the decision) and reason."""
         cfg = self.config
         if cfg.planner == "table1":
             dec, self.state = decide(reading.frame_map, reading.target_robot, self.state,
                                      odom_pose=odom, config=cfg.policy)
             cmd = wheel_command(dec, config=cfg.policy, control=cfg.control)
-            return cmd, dec.kind.value, dec.reason
+            stage = dec.kind.value if dec.detour is None else f"avoid_{dec.detour}"
+            return cmd, dec.kind.value, stage, dec.reason
         c, s = np.cos(odom[2]), np.sin(odom[2])
         if reading.target_robot is not None:
             tx, ty = reading.target_robot
@@ -459,7 +466,7 @@ class _Planner:
                           drive=cfg.drive, config=dwa)
         self.vel = (res.v_m_s, res.omega_rad_s)
         name = Decision.ARRIVED.value if res.arrived else "dwa"
-        return res.command, name, f"{res.n_admissible} admissible arcs"
+        return res.command, name, name, f"{res.n_admissible} admissible arcs"
 
 
 def _check_world(world: World, rig: Rig) -> None:
@@ -530,7 +537,7 @@ def _run(world: World, sensor: Any, planner: _Planner, config: SimConfig,
             seen = True
             events.append(SimEvent(t - dt, "target_seen", {"target_robot": [
                 round(v, 3) for v in reading.target_robot]}))
-        cmd, name, reason = planner(reading, odom)
+        cmd, name, stage, reason = planner(reading, odom)
         if config.keep_frames and reading.image is not None and i % config.keep_frames == 0:
             frames.append(reading.image)
         slip = 1.0 + config.wheel_slip * rng.standard_normal(2) if config.wheel_slip else (1, 1)
@@ -540,7 +547,7 @@ def _run(world: World, sensor: Any, planner: _Planner, config: SimConfig,
         ts.append(t), poses.append(pose), odoms.append(odom)
         cmds.append((cmd.omega_l, cmd.omega_r)), names.append(name), reasons.append(reason)
         n_obs.append(len(reading.frame_map.obstacles) if reading.frame_map is not None else 0)
-        ev = stages.update(t - dt, name, reason)
+        ev = stages.update(t - dt, stage, reason)
         if ev is not None:
             events.append(ev)
         end = _end_event(world, pose, t, name, config)

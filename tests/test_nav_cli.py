@@ -26,7 +26,7 @@ def test_simulate_bundled_world_writes_outputs(tmp_path):
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)
     assert summary["outcome"] == "reached"
-    assert "turn_left" in summary["stages"] and "turn_right" in summary["stages"]
+    assert "avoid_left" in summary["stages"] and "avoid_right" in summary["stages"]
     for name in ("trajectory.csv", "events.jsonl", "trajectory.png"):
         assert (out / name).stat().st_size > 0
     kinds = [json.loads(x)["kind"] for x in (out / "events.jsonl").read_text().splitlines()]

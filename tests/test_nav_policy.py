@@ -122,6 +122,18 @@ def test_detour_steers_to_the_nearest_free_heading():
     assert d.heading_error == pytest.approx(-7 * step + 0.55)
 
 
+def test_every_decision_of_a_detour_carries_its_side():
+    # the turn, then the steering with eq 22's heading term: one detour, one side
+    d, st = decide(fmap(ob(0.1, -0.1, 0.6)), None, PolicyState(), odom_pose=ORIGIN)
+    assert d.kind is Decision.TURN_RIGHT and d.detour == "right"
+    d, st = decide(fmap(), None, st, odom_pose=(0.0, 0.0, -0.55))
+    assert d.kind is Decision.KEEP_HEADING and d.detour == "right"
+    assert d.as_dict()["detour"] == "right"
+    # no detour: no side
+    d, _ = decide(fmap(), None, PolicyState(), odom_pose=ORIGIN)
+    assert d.detour is None
+
+
 def wall_memory(y0, y1, x0, x1, step=0.03):
     """Remembered points filling a rectangle, odometry frame."""
     xs, ys = np.meshgrid(np.arange(x0, x1, step), np.arange(y0, y1, step))

@@ -26,12 +26,18 @@ TRUTH = SimConfig(sensor="truth", frame_scale=0.5, time_limit_s=40)
 def _check_fig11(res):
     assert res.outcome == "reached"
     assert not any(e.kind == "collision" for e in res.events)
-    stages = res.stages()
     # the paper's three stages in order: left around the robot, right around the chair, target
-    i_left = stages.index("turn_left")
-    i_right = stages.index("turn_right", i_left)
+    stages = res.stages()
+    i_left = stages.index("avoid_left")
+    i_right = stages.index("avoid_right", i_left)
     assert "go_to_target" in stages[i_right:]
     assert res.events[-1].kind == "reached"
+    # and the path they name: left of the first (y > its centre's) as it passes it, right of
+    # the chair, between the two
+    (x1, y1), (x2, y2) = (c.center for c in res.world.cylinders)
+    x, y = res.poses[:, 0], res.poses[:, 1]
+    assert np.all(y[np.abs(x - x1) < 0.05] > y1)
+    assert np.all(y[np.abs(x - x2) < 0.05] < y2)
 
 
 def test_paper_fig11_three_stages_with_the_exact_laser():
@@ -42,6 +48,35 @@ def test_paper_fig11_three_stages_with_the_exact_laser():
 def test_paper_fig11_three_stages_through_the_full_image_pipeline():
     # render -> detect_stripe -> triangulate -> frame_map -> policy -> control -> kinematics
     _check_fig11(simulate(FIG11, config=SimConfig(frame_scale=0.5, time_limit_s=40)))
+
+
+def test_pipeline_obstacle_returns_lie_on_the_surfaces():
+    # random world 4 as the robot saw it 4.5 s in: a wall 1-1.6 m away at a grazing angle,
+    # lit by the navigation laser (power 60) so the stripe core clips white. A centre taken on
+    # a flank of the colour score instead of the clipped plateau is ~2.4 px (12 cm) off, and
+    # once put a quarter of the returns in front of or behind the wall: the remembered map
+    # then closed passages and the policy timed out in 42 % of the random worlds
+    from lasercal.frames import T_world_robot
+    from lasercal.reconstruct import FramePipeline
+    from lasercal.render import Renderer
+    from lasercal.render_config import DEFAULT_RENDER, LaserSpec
+
+    world, pose = random_world(4), (1.005, 0.536, 1.044)
+    rig = default_rig()
+    rig = Rig(scaled_camera(rig.camera, 0.5), rig.laser, rig.mount)
+    view = Renderer(rig.camera, config=DEFAULT_RENDER.fast()).world_view(
+        LaserSpec(plane=rig.laser, power=SimConfig().laser_power), world,
+        T_world_robot(*pose) @ rig.mount.T_robot_cam, rng=3, stripe_truth=False)
+    fm = FramePipeline(rig, preset=SimConfig().stripe_preset)(view.image)[2]
+    p = fm.points_robot[~fm.point_floor]
+    assert len(p) > 250
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    xy = np.column_stack([pose[0] + c * p[:, 0] - s * p[:, 1], pose[1] + s * p[:, 0] + c * p[:, 1]])
+    off = np.abs(np.abs(xy[:, 1]) - 1.5)  # the side walls
+    for cyl in world.cylinders:
+        off = np.minimum(off, np.abs(np.hypot(*(xy - cyl.center).T) - cyl.radius))
+    # depth noise at 1.6 m, 320x240: z^2 sigma_v / (f d) = 2.6 / (300 * 0.06) * 0.1 px = 1.4 cm
+    assert np.percentile(off, 99) < 0.05
 
 
 def test_pipeline_runs_at_30_hz_and_keeps_frames():

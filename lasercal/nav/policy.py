@@ -163,6 +163,9 @@ class PolicyConfig:
         One remembered point (the freshest) per square cell of this side.
     detour_lookahead_m, detour_margin_m : float
         Length of the corridor a free heading needs and its clearance beyond half the width.
+        Longer than ``safe_distance_m``: an obstacle that starts a detour from just inside the
+        safe distance must lie inside every corridor toward it (at equal lengths a heading
+        through it read free whenever its returns lay a centimetre beyond).
     heading_step_rad : float
         Step of the heading search.
     heading_hysteresis_rad : float
@@ -214,7 +217,7 @@ class PolicyConfig:
     memory_stride: int = 1
     memory_range_m: float = 1.5
     memory_cell_m: float = 0.03
-    detour_lookahead_m: float = 0.8
+    detour_lookahead_m: float = 1.0
     detour_margin_m: float = 0.05
     heading_step_rad: float = 0.0873
     heading_hysteresis_rad: float = 0.175
@@ -333,6 +336,9 @@ class NavDecision:
         A considered obstacle was cut by the image edge, so ``d̄`` is a lower bound (paper Sec 5).
     heading_error : float
         For ``keep_heading``: the pre-determined direction minus the current heading, radians.
+    detour : {"left", "right"} or None
+        Side of the goal line of the detour this decision belongs to (None outside one): the
+        stage of a run is "avoid left" through the turns and the steering of one detour.
     """
 
     kind: Decision
@@ -347,6 +353,7 @@ class NavDecision:
     sides: tuple[tuple[float, float], ...] = field(default_factory=tuple)
     any_cut: bool = False
     heading_error: float = 0.0
+    detour: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-able view (NaN as None)."""
@@ -358,6 +365,7 @@ class NavDecision:
             "d_r_bar": num(self.d_r_bar), "d_p": num(self.d_p), "d_m": num(self.d_m),
             "goal_robot": None if self.goal_robot is None else [num(v) for v in self.goal_robot],
             "forward_scale": num(self.forward_scale), "any_cut": self.any_cut,
+            "detour": self.detour,
         }
 
 
@@ -551,7 +559,7 @@ def _side_guard(decision: NavDecision, unseen: np.ndarray,
     return NavDecision(Decision.KEEP_HEADING, f"{decision.reason}; remembered point beside "
                        f"on the {side}: steer away", d_l_bar=decision.d_l_bar,
                        d_r_bar=decision.d_r_bar, sides=decision.sides,
-                       any_cut=decision.any_cut, heading_error=away)
+                       any_cut=decision.any_cut, heading_error=away, detour=decision.detour)
 
 
 def _half(config: PolicyConfig, pts: np.ndarray | None = None) -> float | np.ndarray:
@@ -714,7 +722,7 @@ def _detour(raw: NavDecision, state: PolicyState, goal: tuple[float, float] | No
         turn = "right" if raw.kind is Decision.TURN_RIGHT else (state.turn or "left")
         kind = Decision.TURN_LEFT if turn == "left" else Decision.TURN_RIGHT
         return (replace(raw, kind=kind, reason=f"{base}; boxed in: turn in place",
-                        forward_scale=0.0), replace(state, turn=turn, turn_frames=0))
+                        forward_scale=0.0, detour=turn), replace(state, turn=turn, turn_frames=0))
     rel = heads[side]
     assert rel is not None
     if state.detour_heading is not None and side == committed_before:
@@ -736,9 +744,9 @@ def _detour(raw: NavDecision, state: PolicyState, goal: tuple[float, float] | No
         close = bool(np.any(near & (pts[:, 0] > 0))) or _swipe(pts, 0.0, config)
         return (replace(raw, kind=kind, reason=reason + ("; too close: in place" if close
                                                          else ""),
-                        forward_scale=0.0 if close else 1.0), state)
+                        forward_scale=0.0 if close else 1.0, detour=side), state)
     return (replace(raw, kind=Decision.KEEP_HEADING, reason=reason, heading_error=rel,
-                    goal_robot=None, forward_scale=1.0), state)
+                    goal_robot=None, forward_scale=1.0, detour=side), state)
 
 
 def _end_episode(state: PolicyState, pose: np.ndarray, *, clear: bool) -> PolicyState:

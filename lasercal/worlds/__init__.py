@@ -1,10 +1,9 @@
 """World files bundled with lasercal (``lasercal simulate`` accepts their names).
 
 ``paper_fig11``: the paper's experiment (Fig. 11). Robot at the origin facing +x; another robot,
-a cylinder of radius 0.25 m at (1.5, -0.05); an office chair, radius 0.3 m, at (2.7, 0.8) (the
-issue gives (2.7, 1.0): moved 0.2 m toward the centre line so that the robot, after its left turn
-around the first obstacle, meets the chair in its path and turns right, the paper's stage 2;
-at (2.7, 1.0) it passes below the chair without a turn); the target marker at (4.2, 0.3).
+a cylinder of radius 0.25 m at (1.5, -0.05); an office chair, radius 0.3 m, at (2.7, 1.0); the
+target marker at (4.2, 0.3). The robot goes round the first on the left, round the chair on the
+right, between the two, to the target.
 """
 
 from __future__ import annotations
