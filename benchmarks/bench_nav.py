@@ -4,13 +4,15 @@ Runs the Table 1 policy and the DWA reference planner on the same sensor, side b
 prints success / collision / timeout rates, mean time to the target and path length over the
 straight-line distance (successful runs only).
 
-    python benchmarks/bench_nav.py                       # defaults below, a few minutes
-    python benchmarks/bench_nav.py --worlds 50 --sensor pipeline --json out.json
+    python benchmarks/bench_nav.py                       # everything through the images
+    python benchmarks/bench_nav.py --random-sensor truth  # random worlds on the exact scan
+    python benchmarks/bench_nav.py --frame-scale 1 --planners table1 --json out.json  # VGA
 
-``--sensor pipeline`` renders every frame (fast mode) and runs the full image pipeline; it costs
-about 20-60 ms per frame at 320x240 on a shared 2-core machine, so the default runs the jittered
-Fig. 11 copies through the pipeline and the random worlds through the exact laser ray cast
-(``--random-sensor truth``), which feeds the same FrameMap to the same planners.
+By default every frame is rendered (fast mode) and runs the full image pipeline of ``lasercal
+reconstruct``, for the jittered Fig. 11 copies and the random worlds alike: about 15 ms per
+320x240 frame, some 15 minutes on two cores for both planners. ``--random-sensor truth``
+replaces the random worlds' images by the exact laser ray cast, which feeds the same FrameMap
+to the same planners, in a few minutes. Runs are spread over ``--jobs`` processes.
 
 Both planners keep obstacle returns in the odometry frame over the same horizon (the defaults
 of ``PolicyConfig.memory_*`` and ``DWAConfig.memory_*`` agree); ``--planners
@@ -22,7 +24,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -50,20 +54,27 @@ def jitter(world: World, rng: np.random.Generator, amount: float) -> World:
 SHORT_MEMORY = DWAConfig(memory_frames=90, memory_range_m=1.2, memory_stride=4)
 
 
+def run_one(i, world, planner, sensor, frame_scale, time_limit):
+    """One simulation, as a JSON-able row."""
+    extra = {"dwa": SHORT_MEMORY} if planner == "dwa-short" else {}
+    cfg = SimConfig(planner="dwa" if planner == "dwa-short" else planner, sensor=sensor,
+                    frame_scale=frame_scale, time_limit_s=time_limit, rng=i, **extra)
+    t0 = time.perf_counter()
+    res = simulate(world, config=cfg)
+    return {"world": i, "outcome": res.outcome, "time_s": res.time_s,
+            "path_ratio": res.path_length_m / res.straight_line_m,
+            "stages": res.stages(), "wall_s": time.perf_counter() - t0,
+            "end": [e.as_dict() for e in res.events[-1:]]}
+
+
 def run(worlds, planner, sensor, args):
-    rows = []
-    for i, w in enumerate(worlds):
-        extra = {"dwa": SHORT_MEMORY} if planner == "dwa-short" else {}
-        cfg = SimConfig(planner="dwa" if planner == "dwa-short" else planner, sensor=sensor,
-                        frame_scale=args.frame_scale, time_limit_s=args.time_limit, rng=i,
-                        **extra)
-        t0 = time.perf_counter()
-        res = simulate(w, config=cfg)
-        rows.append({"world": i, "outcome": res.outcome, "time_s": res.time_s,
-                     "path_ratio": res.path_length_m / res.straight_line_m,
-                     "stages": res.stages(), "wall_s": time.perf_counter() - t0,
-                     "end": [e.as_dict() for e in res.events[-1:]]})
-    return rows
+    """All worlds with one planner, over ``args.jobs`` processes (rows in world order)."""
+    jobs = [(i, w, planner, sensor, args.frame_scale, args.time_limit)
+            for i, w in enumerate(worlds)]
+    if args.jobs <= 1:
+        return [run_one(*job) for job in jobs]
+    with ProcessPoolExecutor(args.jobs) as pool:  # runs are independent and seeded
+        return list(pool.map(run_one, *zip(*jobs, strict=True)))
 
 
 def summary(rows):
@@ -98,6 +109,18 @@ def failures(rows_by_planner):
                 for r in bad))
 
 
+def paper_stages(rows):
+    """Runs that reach the target through the paper's stages: avoid left, avoid right, target."""
+    def ok(stages):
+        try:
+            i = stages.index("avoid_right", stages.index("avoid_left"))
+        except ValueError:
+            return False
+        return "go_to_target" in stages[i:]
+
+    return sum(r["outcome"] == "reached" and ok(r["stages"]) for r in rows)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--copies", type=int, default=10, help="jittered Fig. 11 copies")
@@ -105,13 +128,15 @@ def main():
     ap.add_argument("--worlds", type=int, default=50, help="random worlds")
     ap.add_argument("--sensor", default="pipeline", choices=("pipeline", "truth"),
                     help="sensor for the Fig. 11 copies")
-    ap.add_argument("--random-sensor", default="truth", choices=("pipeline", "truth"),
+    ap.add_argument("--random-sensor", default="pipeline", choices=("pipeline", "truth"),
                     help="sensor for the random worlds")
     ap.add_argument("--planners", default="table1,dwa",
                     help="comma-separated: table1, dwa, dwa-short (DWA with a 3 s memory)")
     ap.add_argument("--frame-scale", type=float, default=0.5, help="0.5: 320x240 frames")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per run")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                    help="worker processes (default: one per CPU)")
     ap.add_argument("--json", default=None, help="write all rows and summaries here")
     args = ap.parse_args()
     planners = args.planners.split(",")
@@ -134,6 +159,9 @@ def main():
               f"frame_scale={args.frame_scale}, limit {args.time_limit:.0f} s",
               {p: out[name][p]["summary"] for p in planners})
         failures({p: out[name][p]["rows"] for p in planners})
+        if name == "fig11" and "table1" in planners:
+            print(f"  table1 through the paper's stages (avoid left, avoid right, target): "
+                  f"{paper_stages(out[name]['table1']['rows'])} of {len(worlds)}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)
