@@ -659,9 +659,10 @@ detector), Table 1 with its additions, and moves the robot with the commanded wh
 
 To keep this notebook within a minute on one core the camera is rendered at half scale
 (`frame_scale=0.5`, 320x240; intrinsics scale with it), and the run stops after 40 s of
-simulated time (`time_limit_s=40`, ending as `timeout`; the robot needs about 17 s). `lasercal simulate paper_fig11`
-runs at full scale: when this notebook was written both scales reached the target along the
-same three stages, the full-scale run taking about three times as long."""),
+simulated time (`time_limit_s=40`, ending as `timeout`; the robot needs about 18 s).
+`lasercal simulate paper_fig11 --frame-scale 1` runs at full scale: when this notebook was
+written both scales reached the target along the same path and stages (round the robot on the
+left, round the chair on the right), the full-scale run taking about three times as long."""),
     ("code", """\
 import time
 
