@@ -10,7 +10,7 @@ straight-line distance (successful runs only).
 
 By default every frame is rendered (fast mode) and runs the full image pipeline of ``lasercal
 reconstruct``, for the jittered Fig. 11 copies and the random worlds alike: about 15 ms per
-320x240 frame, some 15 minutes on two cores for both planners. ``--random-sensor truth``
+320x240 frame, about 25 minutes on two cores for both planners. ``--random-sensor truth``
 replaces the random worlds' images by the exact laser ray cast, which feeds the same FrameMap
 to the same planners, in a few minutes. Runs are spread over ``--jobs`` processes.
 
