@@ -56,7 +56,7 @@ def test_pipeline_obstacle_returns_lie_on_the_surfaces():
     # a flank of the colour score instead of the clipped plateau is ~2.4 px (12 cm) off, and
     # once put a quarter of the returns in front of or behind the wall: the remembered map
     # then closed passages and the policy timed out in 42 % of the random worlds
-    from lasercal.frames import T_world_robot
+    from lasercal.frames import T_world_robot, apply_transform
     from lasercal.reconstruct import FramePipeline
     from lasercal.render import Renderer
     from lasercal.render_config import DEFAULT_RENDER, LaserSpec
@@ -70,8 +70,7 @@ def test_pipeline_obstacle_returns_lie_on_the_surfaces():
     fm = FramePipeline(rig, preset=SimConfig().stripe_preset)(view.image)[2]
     p = fm.points_robot[~fm.point_floor]
     assert len(p) > 250
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    xy = np.column_stack([pose[0] + c * p[:, 0] - s * p[:, 1], pose[1] + s * p[:, 0] + c * p[:, 1]])
+    xy = apply_transform(T_world_robot(*pose), p)[:, :2]
     off = np.abs(np.abs(xy[:, 1]) - 1.5)  # the side walls
     for cyl in world.cylinders:
         off = np.minimum(off, np.abs(np.hypot(*(xy - cyl.center).T) - cyl.radius))

@@ -738,10 +738,11 @@ def _detour(raw: NavDecision, state: PolicyState, goal: tuple[float, float] | No
                     clear_from=None, detour_heading=float(pose[2] + rel))
     if raw.kind in (Decision.TURN_LEFT, Decision.TURN_RIGHT) or side != committed_before:
         state = replace(state, trigger_from=(float(pose[0]), float(pose[1])))
-    if abs(rel) > config.turn_tolerance_rad or _swipe(pts, 0.0, config):
+    swipe = _swipe(pts, 0.0, config)
+    if abs(rel) > config.turn_tolerance_rad or swipe:
         kind = Decision.TURN_LEFT if rel > 0 else Decision.TURN_RIGHT
         near = np.hypot(pts[:, 0], pts[:, 1]) < config.turn_clear_m
-        close = bool(np.any(near & (pts[:, 0] > 0))) or _swipe(pts, 0.0, config)
+        close = bool(np.any(near & (pts[:, 0] > 0))) or swipe
         return (replace(raw, kind=kind, reason=reason + ("; too close: in place" if close
                                                          else ""),
                         forward_scale=0.0 if close else 1.0, detour=side), state)
