@@ -1,10 +1,10 @@
 """Intrinsics accuracy against the renderer's truth: lasercal's recipe beside plain OpenCV.
 
 For each set and seed, renders ``--views`` VGA checkerboard views at random poses
-(:data:`lasercal.render_config.DEFAULT_RENDER`), then calibrates with
+(:data:`lasercal.sim.render.config.DEFAULT_RENDER`), then calibrates with
 
-* lasercal: ``lasercal.board.detect_board`` (window sized from the corner spacing) and
-  ``lasercal.intrinsics.calibrate_intrinsics`` (k3 fixed, outlier rejection);
+* lasercal: ``lasercal.calib.board.detect_board`` (window sized from the corner spacing) and
+  ``lasercal.calib.intrinsics.calibrate_intrinsics`` (k3 fixed, outlier rejection);
 * plain OpenCV: ``findChessboardCorners``, ``cornerSubPix`` with an 11x11 half-window,
   ``calibrateCamera`` with default flags;
 
@@ -40,12 +40,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from lasercal.board import BoardConfig, detect_board, to_gray
+from lasercal.calib.board import BoardConfig, detect_board, to_gray
 from lasercal.camera import Camera
 from lasercal.errors import LasercalError
-from lasercal.intrinsics import IntrinsicsConfig, calibrate_intrinsics, observed_pixels
-from lasercal.render import Renderer, sensor_tilt_homography
-from lasercal.render_config import DEFAULT_RENDER, RenderConfig
+from lasercal.calib.intrinsics import IntrinsicsConfig, calibrate_intrinsics, observed_pixels
+from lasercal.sim.render import Renderer, sensor_tilt_homography
+from lasercal.sim.render.config import DEFAULT_RENDER, RenderConfig
 from lasercal.scene import Checkerboard
 
 __all__ = ["SETS", "board_poses", "main", "render_seed", "run_seed", "run_set", "summarise"]

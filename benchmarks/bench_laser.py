@@ -23,14 +23,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from lasercal.board import detect_board
+from lasercal.calib.board import detect_board
 from lasercal.camera import Camera
 from lasercal.errors import LasercalWarning
-from lasercal.intrinsics import calibrate_intrinsics
-from lasercal.laser_calibration import StripeImage, calibrate_laser, stripe_board_poses
+from lasercal.calib.intrinsics import calibrate_intrinsics
+from lasercal.calib.laser import StripeImage, calibrate_laser, stripe_board_poses
 from lasercal.laser_plane import LaserPlane
-from lasercal.render import Renderer
-from lasercal.render_config import DEFAULT_RENDER, paper_laser
+from lasercal.sim.render import Renderer
+from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser
 from lasercal.scene import Checkerboard
 
 CASES = {
@@ -146,7 +146,7 @@ def run_seed(seed: int, case: str, n_poses: int, e2e: bool) -> dict[str, float]:
 
 def analytic_seed(seed: int, n_poses: int, noise_px: float) -> dict[str, float]:
     """Analytic projection (no renderer): corners and stripe rows with Gaussian pixel noise."""
-    from lasercal.laser_calibration import StripeObservation, calibrate_laser_observations
+    from lasercal.calib.laser import StripeObservation, calibrate_laser_observations
 
     cam = Camera(K=np.array([[600.0, 0, 322.0], [0, 600.0, 238.0], [0, 0, 1]]),
                  dist=[-0.2, 0.05, 0, 0, 0], width=640, height=480)

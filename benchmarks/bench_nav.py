@@ -33,9 +33,9 @@ import numpy as np
 
 from lasercal.nav.reference import DWAConfig
 from lasercal.scene import Cylinder, Target, World
-from lasercal.sim import SimConfig, random_world, simulate
-from lasercal.worldfile import load_world
-from lasercal.worlds import world_path
+from lasercal.sim.loop import SimConfig, random_world, simulate
+from lasercal.io.worldfile import load_world
+from lasercal.sim.worlds import world_path
 
 
 def jitter(world: World, rng: np.random.Generator, amount: float) -> World:

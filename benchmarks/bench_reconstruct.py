@@ -40,14 +40,14 @@ import numpy as np  # noqa: E402
 from lasercal.camera import Camera  # noqa: E402
 from lasercal.frames import Mount, T_world_robot  # noqa: E402
 from lasercal.laser_plane import LaserPlane  # noqa: E402
-from lasercal.localmap import frame_map  # noqa: E402
-from lasercal.reconstruct import FramePipeline  # noqa: E402
-from lasercal.render import Renderer  # noqa: E402
-from lasercal.render_config import DEFAULT_RENDER, paper_laser  # noqa: E402
+from lasercal.sensing.localmap import frame_map  # noqa: E402
+from lasercal.sensing.reconstruct import FramePipeline  # noqa: E402
+from lasercal.sim.render import Renderer  # noqa: E402
+from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser  # noqa: E402
 from lasercal.rig import Rig  # noqa: E402
 from lasercal.scene import Box, Cylinder, Wall, World  # noqa: E402
-from lasercal.stripe import StripeConfig, detect_stripe  # noqa: E402
-from lasercal.triangulate import plane_region, triangulate  # noqa: E402
+from lasercal.sensing.stripe import StripeConfig, detect_stripe  # noqa: E402
+from lasercal.sensing.triangulate import plane_region, triangulate  # noqa: E402
 
 F, D, TILT_DEG, H = 600.0, 0.06, 5.0, 0.25
 BINS = ((0.3, 0.5), (0.5, 1.0), (1.0, 2.0))

@@ -28,10 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from lasercal.camera import Camera  # noqa: E402
-from lasercal.datasets import random_board_poses  # noqa: E402
+from lasercal.sim.datasets import random_board_poses  # noqa: E402
 from lasercal.frames import Mount, T_world_robot  # noqa: E402
-from lasercal.render import Renderer  # noqa: E402
-from lasercal.render_config import DEFAULT_RENDER, paper_laser  # noqa: E402
+from lasercal.sim.render import Renderer  # noqa: E402
+from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser  # noqa: E402
 from lasercal.scene import Box, Checkerboard, Cylinder, Wall, World  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"

@@ -30,11 +30,11 @@ import numpy as np
 
 from lasercal.camera import Camera
 from lasercal.frames import Mount, T_world_robot
-from lasercal.images import load_image, pair_twins
-from lasercal.render import Renderer
-from lasercal.render_config import DEFAULT_RENDER, paper_laser
+from lasercal.sensing.images import load_image, pair_twins
+from lasercal.sim.render import Renderer
+from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser
 from lasercal.scene import Box, Cylinder, Wall, World
-from lasercal.stripe import StripeConfig, StripeDetection, detect_stripe
+from lasercal.sensing.stripe import StripeConfig, StripeDetection, detect_stripe
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 PRESETS = {

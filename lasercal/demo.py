@@ -17,9 +17,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal import calibration, datasets, reconstruct, rigfile, sim, simfiles, worldfile, worlds
+from lasercal.calib import pipeline as calibration
+
+from lasercal.sim import datasets
+
+from lasercal.sensing import reconstruct
+
+from lasercal.io import rigfile
+
+from lasercal.sim import loop as sim
+
+from lasercal.sim import outputs as simfiles
+
+from lasercal.io import worldfile
+
+from lasercal.sim import worlds
 from lasercal.errors import InputImageError
-from lasercal.poses import read_poses
+from lasercal.io.poses import read_poses
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
 
@@ -81,7 +95,7 @@ def match_depth_errors(p_cam: NDArray[np.float64], uv: NDArray[np.float64],
     uv : (N, 2) float array, pixels (integer columns)
     frame : (N,) int array
     truth : dict
-        :func:`lasercal.datasets.load_truth` of a sequence folder.
+        :func:`lasercal.sim.datasets.load_dataset_truth` of a sequence folder.
 
     Returns
     -------
@@ -136,7 +150,7 @@ def run_demo(data_dir: str | os.PathLike[str] | None, out_dir: str | os.PathLike
     data = Path(data_dir) if data_dir is not None else bundled_data()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    truth = rigfile.load(data / "rig.yaml")
+    truth = rigfile.load_rig(data / "rig.yaml")
     board = _board_of(data)
     rows: list[tuple[str, str, str, str]] = []
     summary: dict[str, Any] = {}
@@ -153,7 +167,7 @@ def run_demo(data_dir: str | os.PathLike[str] | None, out_dir: str | os.PathLike
 
 
 def _board_of(data: Path) -> Checkerboard:
-    b = datasets.load_truth(data / "checkerboard")["board"]
+    b = datasets.load_dataset_truth(data / "checkerboard")["board"]
     return Checkerboard(cols=b["cols"], rows=b["rows"], square_m=b["square_m"],
                         margin_m=b["margin_m"])
 
@@ -161,7 +175,7 @@ def _board_of(data: Path) -> Checkerboard:
 def _calibrate(data: Path, out: Path, board: Checkerboard, truth: Rig
                ) -> tuple[Rig, list[tuple[str, str, str, str]], dict[str, Any]]:
     # The mount is measured with a tape on the robot, not calibrated from images.
-    run = calibration.run(board=board, checkerboard=data / "checkerboard",
+    run = calibration.run_calibration(board=board, checkerboard=data / "checkerboard",
                           stripes=data / "stripes", report=out / "calibration",
                           mount=truth.mount, rng=0)
     calibration.write_report(run, out / "calibration")
@@ -169,7 +183,7 @@ def _calibrate(data: Path, out: Path, board: Checkerboard, truth: Rig
     if rig is None or rig.laser is None or truth.laser is None:
         raise InputImageError(f"{data}: the demo needs checkerboard/, stripes/ and a rig.yaml "
                               "truth with a laser plane")
-    rigfile.save(out / "rig.yaml", rig)
+    rigfile.save_rig(out / "rig.yaml", rig)
     cam, tcam = rig.camera, truth.camera
     plane, tplane = rig.laser, truth.laser
     figures = {
@@ -211,8 +225,8 @@ def _reconstruct(data: Path, out: Path, rig: Rig, progress: Callable[..., Any] |
     if progress is not None:
         frames = progress(frames, total=len(files), label="reconstruct")
     rec = reconstruct.reconstruct(frames, rig, poses=read_poses(seq / "poses.csv"))
-    reconstruct.write_outputs(out / "reconstruct", rec)
-    err = np.abs(match_depth_errors(rec.p_cam, rec.uv, rec.frame, datasets.load_truth(seq)))
+    reconstruct.write_reconstruction(out / "reconstruct", rec)
+    err = np.abs(match_depth_errors(rec.p_cam, rec.uv, rec.frame, datasets.load_dataset_truth(seq)))
     s = rec.summary()
     figures = {"frames": s["frames"], "points": s["points"], "obstacles": s["obstacles"],
                "matched_points": int(err.size),

@@ -3,7 +3,7 @@
 One schema serves the renderer, ``calib_data/`` and ``lasercal simulate``. Worlds are in frame W
 (metres, z up, the floor at z = 0); a checkerboard has its own frame B (OpenCV's object frame:
 origin at the first inner corner, x along a row of inner corners, y down the columns, z into the
-board). ``lasercal.worldfile`` reads and writes these as YAML (``docs/conventions.md``).
+board). ``lasercal.io.worldfile`` reads and writes these as YAML (``docs/conventions.md``).
 """
 
 from __future__ import annotations

@@ -62,14 +62,14 @@ Everything here uses the public API; `lasercal calibrate` runs the same code."""
 ## The data and its truth
 
 The renderer writes the true camera, board poses and laser plane beside the images
-(`truth.json` / `truth.npz`, read with `lasercal.datasets.load_truth`). The truth is only
+(`truth.json` / `truth.npz`, read with `lasercal.sim.datasets.load_dataset_truth`). The truth is only
 used for checking; the calibration sees the images alone."""),
     ("code", '''\
-from lasercal.datasets import load_truth
+from lasercal.sim.datasets import load_dataset_truth
 from lasercal.scene import Checkerboard
 
-truth_cb = load_truth(DATA / "checkerboard")
-truth_st = load_truth(DATA / "stripes")
+truth_cb = load_dataset_truth(DATA / "checkerboard")
+truth_st = load_dataset_truth(DATA / "stripes")
 board = Checkerboard(**truth_cb["board"])
 K_true = np.array(truth_cb["camera"]["K"])
 dist_true = np.array(truth_cb["camera"]["dist"])
@@ -80,7 +80,7 @@ print("true laser plane:", {k: truth_st["laser_plane"][k]
     ("md", """
 ## Run the calibration
 
-`lasercal.calibration.run` detects the board in every view, fits the intrinsics (with
+`lasercal.calib.pipeline.run_calibration` detects the board in every view, fits the intrinsics (with
 outlier rejection), then detects the stripe in each on/off pair and fits the plane.
 `cache=None` keeps it from writing a corner cache into the data folder. The library reports
 problems as `LasercalWarning`s; we collect them to read them below."""),
@@ -88,12 +88,12 @@ problems as `LasercalWarning`s; we collect them to read them below."""),
 import time
 import warnings
 
-from lasercal import calibration
+from lasercal.calib import pipeline as calibration
 
 t0 = time.perf_counter()
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
-    run = calibration.run(board=board, checkerboard=DATA / "checkerboard",
+    run = calibration.run_calibration(board=board, checkerboard=DATA / "checkerboard",
                           stripes=DATA / "stripes", cache=None, rng=0)
 print(f"calibrated in {time.perf_counter() - t0:.1f} s")
 intr, laser = run.intrinsics, run.laser
@@ -131,7 +131,7 @@ board poses), so the error that matters is how far apart the estimated and true 
 each pixel's ray. `projection_difference` measures that over the pixels the views cover."""),
     ("code", '''\
 from lasercal.camera import Camera
-from lasercal.intrinsics import observed_pixels, projection_difference
+from lasercal.calib.intrinsics import observed_pixels, projection_difference
 
 cam_true = Camera(K_true, dist_true, cam.width, cam.height, "truth")
 uv = observed_pixels(intr.corners_uv, cam.width, cam.height)
@@ -202,7 +202,7 @@ The true stripe centres of the calibration poses (from the renderer), triangulat
 the calibrated rig (ray-plane intersection, eq 15-18 in their corrected form), against
 their true 3-D points: the depth error due to calibration alone, before any detection noise."""),
     ("code", '''\
-from lasercal.triangulate import triangulate
+from lasercal.sensing.triangulate import triangulate
 
 tri = triangulate(truth_st["stripe_uv"], run.rig)
 z_true = truth_st["stripe_p_cam"][:, 2]
@@ -212,7 +212,7 @@ print(f"{ok.sum()} true stripe points at {z_true.min():.2f}-{z_true.max():.2f} m
       f"median {1e2 * np.median(np.abs(rel)):.3f} %, "
       f"RMS {1e2 * np.sqrt(np.mean(rel**2)):.3f} %")'''),
     ("md", """
-`run.rig` is what `lasercal calibrate` writes as `rig.yaml` (`lasercal.rigfile.save`);
+`run.rig` is what `lasercal calibrate` writes as `rig.yaml` (`lasercal.io.rigfile.save_rig`);
 notebook 3 reconstructs the bundled sequence with such a rig."""),
 ]
 
@@ -232,13 +232,13 @@ the half-height crossings of a clipped core), with an uncertainty `sigma_px` per
 The renderer's true centres tell us how good each is."""),
     ("code", SETUP),
     ("code", '''\
-from lasercal.datasets import load_truth
-from lasercal.images import load_image
+from lasercal.sim.datasets import load_dataset_truth
+from lasercal.sensing.images import load_image
 from lasercal.plots.stripe import plot_stripe, plot_stripe_errors
-from lasercal.stripe import StripeConfig, detect_stripe
+from lasercal.sensing.stripe import StripeConfig, detect_stripe
 
-truth_st = load_truth(DATA / "stripes")
-truth_seq = load_truth(DATA / "sequence")
+truth_st = load_dataset_truth(DATA / "stripes")
+truth_seq = load_dataset_truth(DATA / "sequence")
 
 
 def centre_errors(det, truth_uv):
@@ -379,14 +379,14 @@ Depth uncertainty follows from eq 15-18: `sigma_z = z^2 sigma_v / (f d)`."""),
     ("code", '''\
 import time
 
-from lasercal import rigfile
-from lasercal.datasets import load_truth
-from lasercal.poses import read_poses
-from lasercal.reconstruct import ReconstructConfig, iter_frames, reconstruct
+from lasercal.io import rigfile
+from lasercal.sim.datasets import load_dataset_truth
+from lasercal.io.poses import read_poses
+from lasercal.sensing.reconstruct import ReconstructConfig, iter_frames, reconstruct
 
-rig = rigfile.load(DATA / "rig.yaml")      # the true rig; notebook 1 shows a calibrated one
+rig = rigfile.load_rig(DATA / "rig.yaml")      # the true rig; notebook 1 shows a calibrated one
 poses = read_poses(DATA / "sequence" / "poses.csv")
-truth = load_truth(DATA / "sequence")
+truth = load_dataset_truth(DATA / "sequence")
 print(f"camera {rig.camera.width}x{rig.camera.height}, f = {rig.camera.fy:.1f} px; laser tilt "
       f"{np.degrees(rig.laser.tilt):.2f} deg, baseline {1e3 * rig.laser.baseline:.1f} mm, "
       f"camera {rig.mount.height_m:.2f} m above the floor")'''),
@@ -394,7 +394,7 @@ print(f"camera {rig.camera.width}x{rig.camera.height}, f = {rig.camera.fy:.1f} p
 ## Reconstruct the whole sequence
 
 `reconstruct` runs detection, triangulation and the local map per frame and fuses the
-frames with their poses; `lasercal reconstruct` is the same call plus `write_outputs`."""),
+frames with their poses; `lasercal reconstruct` is the same call plus `write_reconstruction`."""),
     ("code", '''\
 t0 = time.perf_counter()
 rec = reconstruct(iter_frames(sorted((DATA / "sequence").glob("frame_*.png"))), rig,
@@ -463,9 +463,9 @@ with the frame's true pose, are printed beside them (an obstacle's `near_m` is i
 nearest lit point, so it is less than the centre's distance)."""),
     ("code", '''\
 from lasercal.frames import T_world_robot, apply_transform, invert_transform
-from lasercal.images import load_image
-from lasercal.reconstruct import FramePipeline
-from lasercal.worldfile import load_world
+from lasercal.sensing.images import load_image
+from lasercal.sensing.reconstruct import FramePipeline
+from lasercal.io.worldfile import load_world
 
 best = max(rec.frames, key=lambda fr: (len(fr.obstacles), fr.n_points))
 pipe = FramePipeline(rig)
@@ -490,9 +490,9 @@ for kind, c in objs:
 `FramePipeline` only saves per-rig work (the ray table, the mappers). The same frame
 through the three functions one by one gives the same map:"""),
     ("code", '''\
-from lasercal.localmap import frame_map
-from lasercal.stripe import detect_stripe
-from lasercal.triangulate import triangulate
+from lasercal.sensing.localmap import frame_map
+from lasercal.sensing.stripe import detect_stripe
+from lasercal.sensing.triangulate import triangulate
 
 image = load_image(DATA / "sequence" / best.file)
 det2 = detect_stripe(image)
@@ -517,7 +517,7 @@ Each column's return marks the cells along its ray free and the return's cell oc
 (floor returns only free), in the world frame with the robot's poses. The true objects are
 drawn over the grid for comparison."""),
     ("code", '''\
-from lasercal.occupancy import FREE, OCCUPIED
+from lasercal.sensing.occupancy import FREE, OCCUPIED
 from lasercal.plots.localmap import plot_world_map
 from lasercal.plots.nav import plot_world
 
@@ -555,7 +555,7 @@ A `FrameMap` is what the perception side hands the policy each frame. Here we bu
 hand: a floor return at the free range in every column except where an obstacle stands.
 Obstacle sides are robot-frame `y`, left positive."""),
     ("code", '''\
-from lasercal.localmap import FrameMap, Obstacle
+from lasercal.sensing.localmap import FrameMap, Obstacle
 from lasercal.nav import PolicyConfig, PolicyState, decide, table1, wheel_command
 
 
@@ -667,9 +667,9 @@ left, round the chair on the right), the full-scale run taking about three times
 import time
 
 from lasercal.plots.nav import plot_sim
-from lasercal.sim import SimConfig, simulate, summary
-from lasercal.worldfile import load_world
-from lasercal.worlds import world_path
+from lasercal.sim.loop import SimConfig, simulate, sim_summary
+from lasercal.io.worldfile import load_world
+from lasercal.sim.worlds import world_path
 
 world = load_world(world_path("paper_fig11"))
 t0 = time.perf_counter()

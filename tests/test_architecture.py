@@ -1,50 +1,75 @@
+import importlib
+import pkgutil
 import subprocess
 import sys
 
+import lasercal
+
+CORE = ("camera", "laser_plane", "frames", "rig", "scene", "errors")
+EDGES = ("open3d", "matplotlib", "typer", "yaml")
+
 
 def test_core_does_not_import_edges():
-    # STYLE: the core never imports open3d, matplotlib or typer; importing it must stay light.
-    code = ("import sys, lasercal.laser_plane, lasercal.camera, lasercal.frames, lasercal.scene;"
-            "print(','.join(m for m in ('open3d', 'matplotlib', 'typer') if m in sys.modules))")
+    # the core never imports an edge: importing it must stay light
+    code = (f"import sys, {', '.join('lasercal.' + m for m in CORE)};"
+            f"print(','.join(m for m in {EDGES!r} if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
 
 
 def _modules():
-    import pkgutil
-
-    import lasercal
-
     for info in pkgutil.walk_packages(lasercal.__path__, "lasercal."):
-        # packages re-export their modules' names; cli and plots are edges, not API
-        if info.ispkg or ".cli" in info.name or ".plots" in info.name or "__main__" in info.name:
+        if ".cli" in info.name or ".plots" in info.name or "__main__" in info.name:
             continue
-        yield info.name
+        yield info
 
 
-def test_package_reexports_every_public_name_from_its_module():
-    import importlib
+def test_nothing_imports_the_cli():
+    import pathlib
 
-    import lasercal
-
-    defined = {}
-    for name in _modules():
-        mod = importlib.import_module(name)
-        for public in getattr(mod, "__all__", []):
-            assert public not in defined, f"{public} is public in {defined.get(public)} and {name}"
-            defined[public] = name.removeprefix("lasercal.")
-    exported = dict(lasercal._EXPORTS)
-    assert exported == {k: v for k, v in defined.items() if k in exported}
-    # only a top-level module can be hidden by a name of the package
-    modules = {name.split(".")[1] for name in _modules()}
-    assert not modules & set(exported), "a re-export would hide a module"
-    missing = sorted(set(defined) - set(exported) - modules)
-    assert missing == [], f"add to lasercal/__init__.py: {missing}"
-    assert lasercal.LaserPlane is importlib.import_module("lasercal.laser_plane").LaserPlane
+    root = pathlib.Path(lasercal.__file__).parent
+    offenders = [str(p.relative_to(root)) for p in root.rglob("*.py")
+                 if "cli" not in p.parts and p.name != "__main__.py"
+                 and "lasercal.cli" in p.read_text()]
+    assert offenders == []
 
 
 def test_every_module_lists_its_public_names():
-    import importlib
+    for info in _modules():
+        if info.ispkg and not _has_code(info.name):
+            continue
+        assert hasattr(importlib.import_module(info.name), "__all__"), f"{info.name}: no __all__"
 
-    for name in _modules():
-        assert hasattr(importlib.import_module(name), "__all__"), f"{name} has no __all__"
+
+def _has_code(name: str) -> bool:
+    mod = importlib.import_module(name)
+    return any(not n.startswith("_") and getattr(getattr(mod, n), "__module__", "") == name
+               for n in dir(mod))
+
+
+def test_public_names_are_defined_once():
+    # a name public in two modules is two things a reader must tell apart; a package's
+    # re-export of its own modules' names is the same object and allowed
+    owner: dict[str, str] = {}
+    for info in _modules():
+        mod = importlib.import_module(info.name)
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name)
+            if name in owner:
+                other = getattr(importlib.import_module(owner[name]), name)
+                assert obj is other, f"{name} is public in {owner[name]} and {info.name}"
+            else:
+                owner[name] = info.name
+
+
+def test_package_exports_resolve_to_their_modules():
+    for name, module in lasercal._EXPORTS.items():
+        mod = importlib.import_module(f"lasercal.{module}")
+        assert name in mod.__all__, f"lasercal.{name}: not in lasercal.{module}.__all__"
+        assert getattr(lasercal, name) is getattr(mod, name)
+    # a short list of nouns, none of them bare verbs
+    assert len(lasercal._EXPORTS) <= 50
+    assert not {"load", "save", "run", "summary", "HEADER", "dumps", "loads"} & set(dir(lasercal))
+    # a re-export must not hide a subpackage or module
+    top = {info.name.split(".")[1] for info in _modules()}
+    assert not top & set(lasercal._EXPORTS)

@@ -21,8 +21,10 @@ nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 from jupyter_client.kernelspec import NATIVE_KERNEL_NAME  # noqa: E402
 
-NB_DIR = Path(__file__).resolve().parents[1] / "notebooks"
-DATA = Path(__file__).resolve().parents[1] / "calib_data"
+from tests._paths import CALIB_DATA, REPO  # noqa: E402
+
+NB_DIR = REPO / "notebooks"
+DATA = CALIB_DATA
 NOTEBOOKS = sorted(NB_DIR.glob("*.ipynb"))
 EXPECTED = ["01_calibration.ipynb", "02_stripe_detection.ipynb", "03_reconstruction.ipynb",
             "04_navigation.ipynb"]

@@ -66,12 +66,14 @@ def calibrate(
 
     import cv2
 
-    from lasercal import calibration, rigfile
-    from lasercal.board import BoardConfig
+    from lasercal.calib import pipeline as calibration
+
+    from lasercal.io import rigfile
+    from lasercal.calib.board import BoardConfig
     from lasercal.cli._common import die, emit_json, progress, report_warnings
     from lasercal.errors import InputImageError, LasercalError
     from lasercal.frames import Mount
-    from lasercal.intrinsics import IntrinsicsConfig
+    from lasercal.calib.intrinsics import IntrinsicsConfig
 
     silent = quiet or json_out
     written: list[Path] = []
@@ -81,7 +83,7 @@ def calibrate(
         if not out.parent.exists():
             raise InputImageError(f"{out}: folder {out.parent} does not exist")
         with report_warnings(quiet=silent) as messages:
-            result = calibration.run(
+            result = calibration.run_calibration(
                 board=calibration.parse_board(board, square), checkerboard=checkerboard,
                 camera=camera, stripes=stripes, known_distances=known_distances, report=report,
                 cache="auto" if cache else None,
@@ -95,7 +97,7 @@ def calibrate(
             if report is not None:
                 written = calibration.write_report(result, report)
             if result.rig is not None:
-                rigfile.save(out, result.rig)
+                rigfile.save_rig(out, result.rig)
     except LasercalError as err:
         die(err)
     except OSError as err:

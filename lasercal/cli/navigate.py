@@ -28,20 +28,21 @@ def navigate(
 
     Example: lasercal navigate 'run/*.png' --calib rig.yaml -o nav/
     """
-    from lasercal import nav, rigfile
+    from lasercal.io import rigfile
+    from lasercal.nav.replay import replay_sequence
     from lasercal.cli._common import console, die, emit_json, report_warnings
     from lasercal.errors import LasercalError
-    from lasercal.images import iter_images
+    from lasercal.sensing.images import iter_images
 
     silent = quiet or json_out
     try:
-        rig = rigfile.load(calib)
+        rig = rigfile.load_rig(calib)
         if rig.laser is None:
             raise LasercalError(f"{calib}: the rig has no laser plane (camera only); run "
                                 "lasercal calibrate --stripes ... to calibrate the laser first")
         with report_warnings(quiet=silent):
             items = ((it.name, it.image) for it in iter_images(frames))
-            result = nav.replay(items, rig, fps=fps, stripe_preset=preset)
+            result = replay_sequence(items, rig, fps=fps, stripe_preset=preset)
         if not result.frames:
             raise LasercalError("no readable frame among the inputs")
         out.mkdir(parents=True, exist_ok=True)
@@ -70,11 +71,11 @@ def _write(out: Path, result: object) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from lasercal import nav
-    from lasercal.atomic import atomic_path, atomic_write_text
+    from lasercal.io.atomic import atomic_path, atomic_write_text
+    from lasercal.nav.replay import commands_csv
     from lasercal.plots.nav import plot_birdseye
 
-    atomic_write_text(out / "commands.csv", nav.commands_csv(result))  # type: ignore[arg-type]
+    atomic_write_text(out / "commands.csv", commands_csv(result))  # type: ignore[arg-type]
     poses = result.poses  # type: ignore[attr-defined]
     atomic_write_text(out / "trajectory.csv", "step,x,y,theta\n" + "".join(
         f"{i},{p[0]:.5f},{p[1]:.5f},{p[2]:.5f}\n" for i, p in enumerate(poses)))

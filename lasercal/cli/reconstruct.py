@@ -37,19 +37,19 @@ def reconstruct(
 
     Example: lasercal reconstruct 'run/*.png' --calib rig.yaml -o recon/ --poses poses.csv
     """
-    from lasercal import rigfile
+    from lasercal.io import rigfile
     from lasercal.cli._common import die, emit_json, progress, report_warnings
     from lasercal.errors import LasercalError
-    from lasercal.poses import read_poses
-    from lasercal.reconstruct import ReconstructConfig, iter_frames, write_outputs
-    from lasercal.reconstruct import reconstruct as run
+    from lasercal.io.poses import read_poses
+    from lasercal.sensing.reconstruct import ReconstructConfig, iter_frames, write_reconstruction
+    from lasercal.sensing.reconstruct import reconstruct as run
 
     silent = quiet or json_out
     if (twin_on is None) != (twin_off is None):
         die("--twin-on and --twin-off: give both (for example --twin-on _on --twin-off _off)")
     try:
         config = ReconstructConfig(preset=preset, crop_to_plane=crop)
-        rig = rigfile.load(calib)
+        rig = rigfile.load_rig(calib)
         if rig.laser is None:
             raise LasercalError(f"{calib}: the rig has no laser plane (camera only); run "
                                 "lasercal calibrate --stripes ... to calibrate the laser first")
@@ -59,7 +59,7 @@ def reconstruct(
             frames = progress(iter_frames(inputs, twin=twin), total=None, label="reconstruct",
                               quiet=silent)
             rec = run(frames, rig, poses=pose_table, config=config)
-            files = write_outputs(out, rec)
+            files = write_reconstruction(out, rec)
     except (LasercalError, ValueError, OSError) as err:
         die(err)
     summary = rec.summary() | {"out": str(out), "files": [str(f) for f in files],

@@ -23,11 +23,11 @@ def render(
     Example: lasercal render calib_data/spec.yaml -o calib_data
     """
     from lasercal.cli._common import console, die, emit_json, progress, report_warnings
-    from lasercal.datasets import load_spec, render_dataset
+    from lasercal.sim.datasets import load_dataset_spec, render_dataset
     from lasercal.errors import LasercalError
 
     try:
-        parsed = load_spec(spec)
+        parsed = load_dataset_spec(spec)
         total = parsed.n_views + parsed.n_stripe_poses + parsed.n_frames
         ticks = iter(progress(range(total), total=total, label="rendering", quiet=quiet or json))
         with report_warnings(quiet=quiet) as warned:

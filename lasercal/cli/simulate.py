@@ -40,12 +40,13 @@ def simulate(
 
     Example: lasercal simulate paper_fig11 -o sim/ --frames
     """
-    from lasercal import rigfile, sim
-    from lasercal.simfiles import write_sim_outputs
+    from lasercal.io import rigfile
+    from lasercal.sim import loop as sim
+    from lasercal.sim.outputs import write_sim_outputs
     from lasercal.cli._common import console, die, emit_json
     from lasercal.errors import LasercalError
-    from lasercal.worldfile import load_world
-    from lasercal.worlds import bundled_worlds, world_path
+    from lasercal.io.worldfile import load_world
+    from lasercal.sim.worlds import bundled_worlds, world_path
 
     path = Path(world)
     if not path.exists() and world.removesuffix(".yaml") in bundled_worlds():
@@ -57,7 +58,7 @@ def simulate(
         scene = load_world(path)
         rig_file = calib if calib is not None else (
             path.parent / scene.rig if scene.rig is not None else None)
-        rig = rigfile.load(rig_file) if rig_file is not None else None
+        rig = rigfile.load_rig(rig_file) if rig_file is not None else None
         config = sim.SimConfig(planner=planner, sensor=sensor, frame_scale=frame_scale,
                                time_limit_s=time_limit, rng=seed, wheel_slip=slip,
                                keep_frames=frame_every if frames else 0)  # type: ignore[arg-type]
@@ -66,7 +67,7 @@ def simulate(
         files = write_sim_outputs(out, result, frames=frames)
     except (LasercalError, ValueError, OSError) as err:
         die(err)
-    summary = {**sim.summary(result), "world": str(path), "files": files}
+    summary = {**sim.sim_summary(result), "world": str(path), "files": files}
     if json_out:
         emit_json(summary)
     elif not quiet:

@@ -379,7 +379,7 @@ def table1(
     Parameters
     ----------
     obstacles : sequence of Obstacle
-        ``lasercal.localmap.Obstacle``-like: ``left_m >= right_m`` (robot y, left positive),
+        ``lasercal.sensing.localmap.Obstacle``-like: ``left_m >= right_m`` (robot y, left positive),
         ``near_m`` forward distance, ``left_cut``/``right_cut``.
     config : PolicyConfig
 
@@ -452,7 +452,7 @@ def decide(
 
     Parameters
     ----------
-    frame_map : lasercal.localmap.FrameMap or None
+    frame_map : lasercal.sensing.localmap.FrameMap or None
         This frame's local map; None when no stripe was detected at all (treated as danger).
     target_robot : (2,) float array or None
         The target's floor position ``(x, y)`` in the robot frame if seen this frame.

@@ -114,7 +114,7 @@ def scan_points(frame_map: Any, *, blind_range_m: float = 0.4) -> NDArray[np.flo
 
     Parameters
     ----------
-    frame_map : lasercal.localmap.FrameMap
+    frame_map : lasercal.sensing.localmap.FrameMap
     blind_range_m : float
         Range given to columns without any return (danger, not free space).
 
@@ -209,7 +209,7 @@ def dwa_command(
 
     Parameters
     ----------
-    frame_map : lasercal.localmap.FrameMap or None
+    frame_map : lasercal.sensing.localmap.FrameMap or None
         None (no stripe at all): the robot stops and turns in place.
     goal_robot : (2,) float array or None
         Goal in the robot frame; None keeps the heading (a goal 3 m straight ahead).

@@ -19,7 +19,7 @@ from lasercal.nav.policy import NavDecision, PolicyConfig, PolicyState, decide, 
 from lasercal.nav.target import TargetConfig, detect_target
 from lasercal.rig import Rig
 
-__all__ = ["ReplayFrame", "ReplayResult", "commands_csv", "replay"]
+__all__ = ["ReplayFrame", "ReplayResult", "commands_csv", "replay_sequence"]
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ class ReplayResult:
     skipped: tuple[tuple[str, str], ...]
 
 
-def replay(
+def replay_sequence(
     images: Iterable[tuple[str, NDArray[np.uint8] | None]],
     rig: Rig,
     *,
@@ -85,8 +85,8 @@ def replay(
 ) -> ReplayResult:
     """Run the navigation pipeline over recorded frames, as the robot would have (open loop).
 
-    Each frame: stripe (:func:`lasercal.stripe.detect_stripe`) -> triangulation -> local map ->
-    target -> :func:`decide` -> :func:`wheel_command`; the commands are integrated with the
+    Each frame: stripe (:func:`lasercal.sensing.stripe.detect_stripe`) -> triangulation -> local
+    map -> target -> :func:`decide` -> :func:`wheel_command`; the commands are integrated with the
     kinematics (eq 19, corrected) at ``1 / fps`` per frame for the dead-reckoned trajectory.
     The recorded robot did not necessarily follow these commands: the trajectory is what the
     policy would have driven, not where the camera was.
@@ -114,9 +114,9 @@ def replay(
     ValueError
         If ``fps`` is not positive.
     """
-    from lasercal.localmap import LocalMapper
-    from lasercal.stripe import StripeConfig, detect_stripe
-    from lasercal.triangulate import Triangulator
+    from lasercal.sensing.localmap import LocalMapper
+    from lasercal.sensing.stripe import StripeConfig, detect_stripe
+    from lasercal.sensing.triangulate import Triangulator
 
     if not fps > 0:
         raise ValueError(f"fps: expected a positive frame rate, got {fps}")

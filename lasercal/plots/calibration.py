@@ -1,6 +1,6 @@
 """Figures of an intrinsics calibration: per-view error, residual vectors, image coverage.
 
-Each function takes a matplotlib ``Axes`` and an :class:`lasercal.intrinsics.IntrinsicsResult`
+Each function takes a matplotlib ``Axes`` and an :class:`lasercal.calib.intrinsics.IntrinsicsResult`
 and returns the ``Axes``; matplotlib is only touched through the ``Axes`` (no pyplot state).
 """
 
@@ -13,7 +13,7 @@ import numpy as np
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from lasercal.intrinsics import IntrinsicsResult
+    from lasercal.calib.intrinsics import IntrinsicsResult
 
 __all__ = ["plot_coverage", "plot_per_view_error", "plot_residuals"]
 

@@ -1,7 +1,7 @@
 """Figures of a laser-plane calibration: stripe residuals, leave-one-pose-out miss, known distances.
 
-Each function takes a matplotlib ``Axes`` and a result of :mod:`lasercal.laser_calibration` or
-:mod:`lasercal.known_distance` and returns the ``Axes``; no pyplot state is touched.
+Each function takes a matplotlib ``Axes`` and a result of :mod:`lasercal.calib.laser` or
+:mod:`lasercal.calib.known_distance` and returns the ``Axes``; no pyplot state is touched.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import numpy as np
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from lasercal.known_distance import KnownDistanceFit
-    from lasercal.laser_calibration import LaserCalibration
+    from lasercal.calib.known_distance import KnownDistanceFit
+    from lasercal.calib.laser import LaserCalibration
 
 __all__ = ["plot_known_distance_residuals", "plot_loo_miss", "plot_stripe_residuals"]
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from lasercal.localmap import FrameMap
+from lasercal.sensing.localmap import FrameMap
 
 __all__ = ["plot_birdseye", "plot_error_vs_range", "plot_world_map"]
 
@@ -67,7 +67,7 @@ def plot_world_map(ax: Any, rec: Any, *, title: str | None = None) -> Any:
     Parameters
     ----------
     ax : matplotlib Axes
-    rec : lasercal.reconstruct.Reconstruction
+    rec : lasercal.sensing.reconstruct.Reconstruction
     title : str, optional
 
     Returns

@@ -109,7 +109,7 @@ def plot_sim(ax: Any, result: Any) -> Any:
     Parameters
     ----------
     ax : matplotlib Axes
-    result : lasercal.sim.SimResult
+    result : lasercal.sim.loop.SimResult
 
     Returns
     -------

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.stripe import StripeDetection
+from lasercal.sensing.stripe import StripeDetection
 
 if TYPE_CHECKING:  # matplotlib is imported inside the functions (an edge dependency)
     from matplotlib.axes import Axes

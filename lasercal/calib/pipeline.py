@@ -1,0 +1,598 @@
+"""``lasercal calibrate`` as a library call: images in, a rig and its evidence out.
+
+:func:`run` expands the checkerboard inputs, detects the corners (cached by file content, so a
+re-run with other solver options does not detect again), calibrates the intrinsics
+(:mod:`lasercal.calib.intrinsics`) or reuses a rig file's, then calibrates the laser plane from
+stripe images (:mod:`lasercal.calib.laser`) or hand-measured distances
+(:mod:`lasercal.calib.known_distance`) when asked. :func:`write_report` saves the report folder.
+Nothing here prints; problems are :class:`~lasercal.errors.LasercalWarning` or
+:class:`~lasercal.errors.LasercalError` naming the file.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import logging
+import os
+import warnings
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from lasercal.io.atomic import atomic_path, atomic_write_text
+from lasercal.calib.board import BoardConfig, alternative_board_sizes, detect_board
+from lasercal.camera import Camera
+from lasercal.errors import InputImageError, LasercalWarning
+from lasercal.frames import Mount
+from lasercal.calib.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_intrinsics
+from lasercal.rig import Rig
+from lasercal.scene import Checkerboard
+
+__all__ = [
+    "CORNER_CACHE_NAME",
+    "CalibrationRun",
+    "DetectedViews",
+    "detect_views",
+    "parse_board",
+    "run_calibration",
+    "write_report",
+]
+
+_log = logging.getLogger(__name__)
+
+#: File name of the corner cache (in the report folder, else beside the images).
+CORNER_CACHE_NAME = ".lasercal-corners.npz"
+
+Progress = Callable[[Iterable[Any], int], Iterable[Any]]
+PathSpec = str | os.PathLike[str] | Sequence[str | os.PathLike[str]]
+
+
+@dataclass(frozen=True, eq=False)
+class DetectedViews:
+    """Checkerboard corners found in a set of images.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Every input file, in input order.
+    corners_uv : tuple of ((N, 2) float array or None)
+        Corners in ``Checkerboard.corners_board()`` order; None where no board was found or the
+        file was unreadable.
+    image_size : (width, height)
+    skipped : tuple of (str, str)
+        ``(file, reason)`` for every file not used.
+    n_cached : int
+        Files whose corners came from the cache.
+    """
+
+    names: tuple[str, ...]
+    corners_uv: tuple[NDArray[np.float64] | None, ...]
+    image_size: tuple[int, int]
+    skipped: tuple[tuple[str, str], ...]
+    n_cached: int = 0
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationRun:
+    """Everything ``lasercal calibrate`` produced.
+
+    Attributes
+    ----------
+    rig : Rig or None
+        None only when no intrinsics are known (known distances fitted in the image-row model).
+    intrinsics : IntrinsicsResult or None
+        None when the intrinsics were reused (``camera``).
+    views : DetectedViews or None
+    laser : LaserCalibration, KnownDistanceFit or None
+    summary : dict
+        JSON-able: the figures printed by the CLI and saved as ``summary.json``.
+    """
+
+    rig: Rig | None
+    intrinsics: IntrinsicsResult | None
+    views: DetectedViews | None
+    laser: Any = None
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def parse_board(text: str, square_m: float) -> Checkerboard:
+    """Board from ``COLSxROWS`` (inner corners) and the square size.
+
+    Parameters
+    ----------
+    text : str
+        For example ``"9x6"``: 9 inner corners along a row, 6 down a column.
+    square_m : float
+        Square side, metres.
+
+    Returns
+    -------
+    Checkerboard
+
+    Raises
+    ------
+    InputImageError
+        Malformed size or square.
+
+    Examples
+    --------
+    >>> parse_board("9x6", 0.025).cols
+    9
+    """
+    parts = text.lower().replace("*", "x").split("x")
+    try:
+        cols, rows = (int(p) for p in parts)
+    except ValueError:
+        raise InputImageError(f"--board {text!r}: expected COLSxROWS inner corners, e.g. 9x6"
+                              ) from None
+    if min(cols, rows) < 2 or not square_m > 0:
+        raise InputImageError(f"--board {text!r} --square {square_m}: need at least 2x2 inner "
+                              "corners and a positive square size in metres")
+    return Checkerboard(cols=cols, rows=rows, square_m=float(square_m))
+
+
+# --------------------------------------------------------------------------------------------
+# Detection with a cache
+# --------------------------------------------------------------------------------------------
+
+
+def _cache_key(data: bytes, board: Checkerboard, config: BoardConfig) -> str:
+    digest = hashlib.sha1(data, usedforsecurity=False).hexdigest()[:20]
+    return f"{digest}_{len(data)}_{board.cols}x{board.rows}_{config.key()}"
+
+
+def _load_cache(path: Path | None) -> dict[str, NDArray[np.float64]]:
+    if path is None or not path.is_file():
+        return {}
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError) as err:
+        _log.debug("ignoring unreadable corner cache %s: %s", path, err)
+        return {}
+
+
+def _save_cache(path: Path | None, entries: dict[str, NDArray[np.float64]]) -> None:
+    if path is None:
+        return
+    try:
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **entries)
+    except OSError as err:  # a read-only image folder: no cache, not an error
+        _log.debug("corner cache %s not written: %s", path, err)
+
+
+def _detect_one(path: Path, board: Checkerboard, config: BoardConfig,
+                cache: dict[str, NDArray]) -> tuple[NDArray | None, tuple[int, int] | None,
+                                                    str | None, bool]:
+    """(corners or None, (w, h) or None, reason skipped or None, from cache)."""
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        return None, None, f"unreadable ({err.strerror})", False
+    key = _cache_key(data, board, config)
+    if key in cache:
+        entry = cache[key]  # row 0: width, height; then the corners (none: board not found)
+        size = (int(entry[0, 0]), int(entry[0, 1]))
+        found = entry[1:] if len(entry) > 1 else None
+        return found, size, None if found is not None else _no_board(board), True
+    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if gray is None or gray.size == 0:
+        return None, None, "not a readable PNG/JPEG image (corrupt or another format)", False
+    size = (gray.shape[1], gray.shape[0])
+    det = detect_board(gray, board, config=config)
+    corners = None if det is None else det.corners_uv
+    rows = [np.array([size], dtype=np.float64)] + ([] if corners is None else [corners])
+    cache[key] = np.vstack(rows)
+    return corners, size, None if corners is not None else _no_board(board), False
+
+
+def _no_board(board: Checkerboard) -> str:
+    return f"no {board.cols}x{board.rows} board found"
+
+
+def detect_views(
+    paths: Sequence[Path],
+    board: Checkerboard,
+    *,
+    config: BoardConfig | None = None,
+    cache_path: Path | None = None,
+    progress: Progress | None = None,
+) -> DetectedViews:
+    """Detect the board in every image, reusing cached corners.
+
+    Parameters
+    ----------
+    paths : sequence of Path
+        Image files (PNG/JPEG, gray or colour), all the same size.
+    board : Checkerboard
+    config : BoardConfig, optional
+    cache_path : Path, optional
+        ``.npz`` cache keyed by file content, size, board and detector settings.
+    progress : callable, optional
+        ``progress(items, total)`` wraps the loop (a progress bar).
+
+    Returns
+    -------
+    DetectedViews
+
+    Raises
+    ------
+    InputImageError
+        Images of different sizes (names the odd one).
+
+    Warns
+    -----
+    LasercalWarning
+        For each unreadable or corrupt file (named).
+    """
+    config = config or BoardConfig()
+    cache = _load_cache(cache_path)
+    n_before = len(cache)
+    loop: Iterable[Path] = progress(paths, len(paths)) if progress else paths
+    corners, skipped, size, first, n_cached = [], [], None, "", 0
+    for path in loop:
+        c, s, reason, hit = _detect_one(Path(path), board, config, cache)
+        n_cached += hit
+        if s is not None and size is None:
+            size, first = s, str(path)
+        elif s is not None and s != size:
+            raise InputImageError(
+                f"{path}: image is {s[0]}x{s[1]} but {first} is {size[0]}x{size[1]}; all views "
+                "must come from one camera at one resolution")
+        if s is None:
+            warnings.warn(f"{path}: {reason}; skipped", LasercalWarning, stacklevel=2)
+        if reason is not None:
+            skipped.append((str(path), reason))
+        corners.append(c)
+    if size is None:
+        raise InputImageError(f"none of the {len(paths)} images could be read: "
+                              f"{_list_files(paths)}")
+    if len(cache) != n_before:
+        _save_cache(cache_path, cache)
+    return DetectedViews(tuple(str(p) for p in paths), tuple(corners), size, tuple(skipped),
+                         n_cached)
+
+
+def _list_files(paths: Sequence[str | Path], limit: int = 6) -> str:
+    names = [str(p) for p in paths]
+    more = f" and {len(names) - limit} more" if len(names) > limit else ""
+    return ", ".join(names[:limit]) + more
+
+
+def _no_board_error(views: DetectedViews, board: Checkerboard) -> InputImageError:
+    readable = [n for n, (_, r) in zip(views.names, _reasons(views), strict=True)
+                if r is not None and r.startswith("no ")]
+    hint = ""
+    for name in readable[:3]:
+        gray = cv2.imread(name, cv2.IMREAD_GRAYSCALE)
+        sizes = [] if gray is None else alternative_board_sizes(gray, board)
+        if sizes:
+            alt = " or ".join(f"{c}x{r}" for c, r in sizes)
+            hint = (f"; but a {alt} board is found in {name}: --board counts INNER corners "
+                    f"(squares minus one), try --board {sizes[0][0]}x{sizes[0][1]}")
+            break
+    return InputImageError(
+        f"no {board.cols}x{board.rows} checkerboard (inner corners) found in any of "
+        f"{len(views.names)} images: {_list_files(views.names)}{hint}")
+
+
+def _reasons(views: DetectedViews) -> list[tuple[str, str | None]]:
+    why = dict(views.skipped)
+    return [(n, why.get(n)) for n in views.names]
+
+
+# --------------------------------------------------------------------------------------------
+# Orchestration
+# --------------------------------------------------------------------------------------------
+
+
+def _image_paths(spec: PathSpec) -> list[Path]:
+    from lasercal.sensing.images import VIDEO_SUFFIXES, expand_inputs
+
+    paths = expand_inputs(spec)
+    videos = [p for p in paths if p.suffix.lower() in VIDEO_SUFFIXES]
+    if videos:
+        raise InputImageError(f"{videos[0]}: videos are not read for the checkerboard; extract "
+                              "still frames (PNG/JPEG) first")
+    return paths
+
+
+def _cache_location(cache: Path | Literal["auto"] | None, report: Path | None,
+                    paths: Sequence[Path]) -> Path | None:
+    if cache != "auto":
+        return cache
+    if report is not None:
+        return Path(report) / CORNER_CACHE_NAME
+    folder = paths[0].parent
+    return folder / CORNER_CACHE_NAME if os.access(folder, os.W_OK) else None
+
+
+def _calibrate_camera(spec: PathSpec, board: Checkerboard, *, board_config: BoardConfig | None,
+                      config: IntrinsicsConfig | None, cache: Path | Literal["auto"] | None,
+                      report: Path | None, progress: Progress | None
+                      ) -> tuple[IntrinsicsResult, DetectedViews]:
+    paths = _image_paths(spec)
+    if report is not None:
+        Path(report).mkdir(parents=True, exist_ok=True)
+    views = detect_views(paths, board, config=board_config, progress=progress,
+                         cache_path=_cache_location(cache, report, paths))
+    found = [(n, c) for n, c in zip(views.names, views.corners_uv, strict=True) if c is not None]
+    if not found:
+        raise _no_board_error(views, board)
+    config = config or IntrinsicsConfig()
+    if len(found) < config.min_views:
+        raise InputImageError(
+            f"the {board.cols}x{board.rows} board was found in only {len(found)} of "
+            f"{len(views.names)} images; at least {config.min_views} usable views are needed "
+            f"(10 or more recommended); not found in: "
+            f"{_list_files([n for n, r in _reasons(views) if r is not None])}")
+    result = calibrate_intrinsics([c for _, c in found], board, views.image_size,
+                                  names=[Path(n).name for n, _ in found], config=config)
+    return result, views
+
+
+def run_calibration(
+    *,
+    board: Checkerboard,
+    checkerboard: PathSpec | None = None,
+    camera: str | os.PathLike[str] | None = None,
+    stripes: PathSpec | None = None,
+    known_distances: str | os.PathLike[str] | None = None,
+    report: str | os.PathLike[str] | None = None,
+    cache: str | os.PathLike[str] | Literal["auto"] | None = "auto",
+    board_config: BoardConfig | None = None,
+    intrinsics_config: IntrinsicsConfig | None = None,
+    laser_config: Any = None,
+    progress: Progress | None = None,
+    mount: Mount | None = None,
+    rng: int | np.random.Generator | None = 0,
+) -> CalibrationRun:
+    """Calibrate what the inputs allow: intrinsics, then the laser plane.
+
+    Parameters
+    ----------
+    board : Checkerboard
+        Inner corners and square size (metres).
+    checkerboard : path, folder, glob or sequence of them, optional
+        Checkerboard views for the intrinsics.
+    camera : path, optional
+        A rig file whose intrinsics (and mount) are reused instead.
+    stripes : path, folder, glob or sequence, optional
+        Laser stripe images on the board (:func:`lasercal.calib.laser.calibrate_laser`).
+    known_distances : path, optional
+        Stripe rows at hand-measured distances
+        (:func:`lasercal.calib.known_distance.fit_known_distances`).
+    report : path, optional
+        Folder for the report (written by :func:`write_report`) and the corner cache.
+    cache : path, "auto" or None
+        Corner cache file; ``"auto"``: in ``report``, else beside the images when writable.
+    board_config, intrinsics_config : optional
+        Detector and solver settings.
+    laser_config : LaserCalibConfig, optional
+    progress : callable, optional
+        ``progress(items, total)`` wrapping the detection loop.
+    mount : Mount, optional
+        Where the camera sits on the robot (measured, not calibrated); default: the reused
+        rig's mount, else :class:`~lasercal.frames.Mount`'s defaults.
+    rng : int, Generator or None
+        Seeds the laser fit's RANSAC.
+
+    Returns
+    -------
+    CalibrationRun
+
+    Raises
+    ------
+    InputImageError
+        No usable inputs, no board anywhere (with a hint at the right size), too few views,
+        mixed image sizes, or contradictory options.
+    RigFileError
+        ``camera`` is not a valid rig file.
+    """
+    if checkerboard is not None and camera is not None:
+        raise InputImageError("--checkerboard and --camera both given: --camera reuses existing "
+                              "intrinsics, so leave out --checkerboard (or --camera)")
+    if checkerboard is None and camera is None and known_distances is None:
+        raise InputImageError("nothing to calibrate: give --checkerboard DIR (intrinsics) or "
+                              "--camera rig.yaml with --stripes DIR or --known-distances FILE")
+    if camera is not None and stripes is None and known_distances is None:
+        raise InputImageError(f"{camera}: --camera reuses intrinsics for a laser calibration; "
+                              "also give --stripes DIR or --known-distances FILE")
+    base, intr, views = None, None, None
+    if camera is not None:
+        from lasercal.io import rigfile
+
+        base = rigfile.load_rig(camera)
+    elif checkerboard is not None:
+        intr, views = _calibrate_camera(
+            checkerboard, board, board_config=board_config, config=intrinsics_config,
+            cache=cache if cache in ("auto", None) else Path(cache),
+            report=None if report is None else Path(report), progress=progress)
+        for msg in intr.warnings:
+            warnings.warn(msg, LasercalWarning, stacklevel=2)
+    cam = base.camera if base is not None else (intr.camera if intr is not None else None)
+    laser = _calibrate_laser(cam, intr, board, stripes, known_distances, laser_config, rng)
+    rig = _build_rig(base, intr, views, laser, cam, checkerboard, stripes, known_distances)
+    if rig is not None and mount is not None:
+        rig = replace(rig, mount=mount)
+    return CalibrationRun(rig=rig, intrinsics=intr, views=views, laser=laser,
+                          summary=_summary(intr, views, laser, base))
+
+
+def _calibrate_laser(cam: Camera | None, intr: IntrinsicsResult | None, board: Checkerboard,
+                     stripes: PathSpec | None, known: str | os.PathLike[str] | None,
+                     config: Any, rng: int | np.random.Generator | None) -> Any:
+    if stripes is not None and known is not None:
+        raise InputImageError("--stripes and --known-distances both given; choose one laser "
+                              "calibration")
+    if stripes is not None:
+        if cam is None:
+            raise InputImageError("--stripes needs intrinsics: add --checkerboard or --camera")
+        from lasercal.calib import laser as laser_calibration
+
+        kwargs: dict[str, Any] = {} if config is None else {"config": config}
+        if intr is not None:
+            # Intrinsics fitted in this run: their uncertainty widens the plane's (a cy error
+            # moves the tilt almost one for one).
+            kwargs.update(intrinsics_cov=intr.cov, intrinsics_names=intr.param_names)
+        return laser_calibration.calibrate_laser(stripes, cam, board, rng=rng, **kwargs)
+    if known is not None:
+        from lasercal.calib import known_distance
+
+        return known_distance.fit_known_distances(known, cam)
+    return None
+
+
+def _build_rig(base: Rig | None, intr: IntrinsicsResult | None, views: DetectedViews | None,
+               laser: Any, cam: Camera | None, checkerboard: Any, stripes: Any, known: Any
+               ) -> Rig | None:
+    if cam is None:
+        if laser is not None:
+            warnings.warn("no intrinsics (--checkerboard or --camera): the known-distance fit "
+                          "is the image-row model only and no rig file is written",
+                          LasercalWarning, stacklevel=3)
+        return None
+    plane = getattr(laser, "plane", None)
+    cov = getattr(laser, "cov", None)
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        tool = version("lasercal")
+    except PackageNotFoundError:
+        tool = "unknown"
+    provenance = {"tool": f"lasercal {tool}", "command": "calibrate",
+                  "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+                  "checkerboard": _spec_text(checkerboard), "stripes": _spec_text(stripes),
+                  "known_distances": _spec_text(known)}
+    kw: dict[str, Any] = {"camera": cam, "provenance": provenance}
+    if base is not None:
+        kw.update(mount=base.mount, camera_quality=base.camera_quality, laser=base.laser,
+                  laser_cov=base.laser_cov, laser_quality=base.laser_quality)
+    if intr is not None:
+        kw["camera_quality"] = {**intr.quality_dict(), "skipped_images": [
+            {"file": Path(f).name, "reason": r} for f, r in (views.skipped if views else ())]}
+    if laser is not None:
+        kw.update(laser=plane, laser_cov=cov if plane is not None else None,
+                  laser_quality=dict(getattr(laser, "quality", {})))
+    return Rig(**kw)
+
+
+def _spec_text(spec: Any) -> Any:
+    if spec is None:
+        return None
+    if isinstance(spec, (str, os.PathLike)):
+        return str(spec)
+    return [str(s) for s in spec]
+
+
+def _summary(intr: IntrinsicsResult | None, views: DetectedViews | None, laser: Any,
+             base: Rig | None) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if intr is not None:
+        out["camera"] = intr.quality_dict()
+        out["camera"]["image_size"] = list(views.image_size) if views else None
+        out["camera"]["skipped_images"] = [
+            {"file": Path(f).name, "reason": r} for f, r in (views.skipped if views else ())]
+        out["camera"]["n_images"] = len(views.names) if views else None
+        out["camera"]["n_cached"] = views.n_cached if views else 0
+    elif base is not None:
+        out["camera"] = {"reused": True, "rms_px": base.camera_quality.get("rms_px")}
+    if laser is not None:
+        out["laser"] = dict(getattr(laser, "quality", {}))
+        out["laser"]["skipped"] = [list(s) for s in getattr(laser, "skipped", [])]
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------------------------
+
+
+def write_report(result: CalibrationRun, folder: str | os.PathLike[str]) -> list[Path]:
+    """Write the report folder: summary JSON and, with intrinsics, three figures.
+
+    ``summary.json``; ``per_view_error.png`` (RMS per view); ``residuals.png`` (residual vectors
+    over the image, magnified); ``coverage.png`` (corners per image cell). Each file is written
+    atomically.
+
+    Parameters
+    ----------
+    result : CalibrationRun
+    folder : path
+        Created if missing.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    InputImageError
+        The folder cannot be created or written.
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        written = [folder / "summary.json"]
+        atomic_write_text(written[0], json.dumps(result.summary, indent=2, default=_jsonable))
+        if result.intrinsics is not None:
+            written += _write_figures(result.intrinsics, folder)
+        if hasattr(result.laser, "residual_px"):
+            written += _write_laser_figures(result.laser, folder)
+    except OSError as err:
+        raise InputImageError(f"{folder}: cannot write the report ({err.strerror})") from None
+    return written
+
+
+def _jsonable(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON-able: {type(o).__name__}")
+
+
+def _write_figures(intr: IntrinsicsResult, folder: Path) -> list[Path]:
+    from lasercal.plots import calibration as plots
+
+    return _save_figures(intr, folder, (("per_view_error.png", plots.plot_per_view_error, (7, 4)),
+                                        ("residuals.png", plots.plot_residuals, (8, 6)),
+                                        ("coverage.png", plots.plot_coverage, (8, 6))))
+
+
+def _write_laser_figures(laser: Any, folder: Path) -> list[Path]:
+    from lasercal.plots import laser as plots
+
+    return _save_figures(laser, folder,
+                         (("laser_residuals.png", plots.plot_stripe_residuals, (7, 4)),
+                          ("laser_loo_miss.png", plots.plot_loo_miss, (7, 4))))
+
+
+def _save_figures(result: Any, folder: Path, figures: Iterable[tuple[str, Callable[..., Any],
+                                                                     tuple[int, int]]]
+                  ) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    out = []
+    for name, fn, size in figures:
+        fig = Figure(figsize=size, layout="constrained")
+        fn(fig.add_subplot(), result)
+        with atomic_path(folder / name) as tmp:
+            fig.savefig(tmp, dpi=100)
+        out.append(folder / name)
+    return out
+

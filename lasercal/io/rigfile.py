@@ -1,0 +1,335 @@
+"""The rig file: ROS camera_info YAML plus the laser plane, the mount and calibration evidence.
+
+The top-level keys ``image_width``, ``image_height``, ``camera_name``, ``camera_matrix``,
+``distortion_model``, ``distortion_coefficients``, ``rectification_matrix`` and
+``projection_matrix`` are exactly ROS's camera_info YAML, so ROS tools read the file as it is.
+lasercal adds ``format_version``, ``mount``, ``laser_plane``, ``camera_quality`` and
+``provenance``; ``docs/rig-file.md`` documents every key.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from lasercal.io.atomic import atomic_path, atomic_write_text
+from lasercal.camera import DISTORTION_LENGTHS, Camera
+from lasercal.errors import RigFileError
+from lasercal.frames import Mount
+from lasercal.laser_plane import LaserPlane
+from lasercal.rig import Rig
+
+__all__ = ["RIG_FORMAT_VERSION", "dumps_rig", "load_rig", "loads_rig", "rig_to_dict", "save_rig",
+           "save_rig_opencv"]
+
+RIG_FORMAT_VERSION = 1
+_COV_ORDER = ["tilt_rad", "baseline_m", "roll_rad"]
+
+
+def _matrix(data: np.ndarray) -> dict[str, Any]:
+    a = np.atleast_2d(np.asarray(data, dtype=float))
+    return {"rows": a.shape[0], "cols": a.shape[1], "data": [float(v) for v in a.ravel()]}
+
+
+def _plain(obj: Any) -> Any:
+    """Convert numpy scalars and arrays inside ``obj`` to plain Python for YAML."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    return obj
+
+
+def rig_to_dict(rig: Rig) -> dict[str, Any]:
+    """The rig as the mapping written to YAML.
+
+    Parameters
+    ----------
+    rig : Rig
+
+    Returns
+    -------
+    dict
+        Plain Python types only (no numpy), in the order the file lists them.
+    """
+    cam = rig.camera
+    P = np.hstack([cam.K, np.zeros((3, 1))])
+    out: dict[str, Any] = {
+        "format_version": RIG_FORMAT_VERSION,
+        "image_width": cam.width,
+        "image_height": cam.height,
+        "camera_name": cam.name,
+        "camera_matrix": _matrix(cam.K),
+        "distortion_model": cam.distortion_model,
+        "distortion_coefficients": _matrix(cam.dist[None, :]),
+        "rectification_matrix": _matrix(np.eye(3)),
+        "projection_matrix": _matrix(P),
+        "mount": {
+            "height_m": float(rig.mount.height_m),
+            "x_m": float(rig.mount.x_m),
+            "y_m": float(rig.mount.y_m),
+            "pitch_deg": math.degrees(rig.mount.pitch_rad),
+        },
+    }
+    if rig.laser is not None:
+        lp = rig.laser
+        laser: dict[str, Any] = {
+            "normal": [float(v) for v in lp.n],
+            "offset_m": float(lp.k),
+            "tilt_deg": math.degrees(lp.tilt),
+            "baseline_m": float(lp.baseline),
+            "roll_deg": math.degrees(lp.roll),
+        }
+        if rig.laser_cov is not None:
+            std = np.sqrt(np.clip(np.diag(rig.laser_cov), 0, None))
+            laser["std"] = {"tilt_deg": math.degrees(std[0]), "baseline_m": float(std[1]),
+                            "roll_deg": math.degrees(std[2])}
+            laser["covariance"] = {"order": list(_COV_ORDER), **_matrix(rig.laser_cov)}
+        if rig.laser_quality:
+            laser["quality"] = _plain(rig.laser_quality)
+        out["laser_plane"] = laser
+    if rig.camera_quality:
+        out["camera_quality"] = _plain(rig.camera_quality)
+    if rig.provenance:
+        out["provenance"] = _plain(rig.provenance)
+    return out
+
+
+def dumps_rig(rig: Rig) -> str:
+    """The rig file's text.
+
+    Parameters
+    ----------
+    rig : Rig
+
+    Returns
+    -------
+    str
+        YAML; leaf lists in flow style so matrices stay on one line.
+    """
+    return yaml.safe_dump(rig_to_dict(rig), sort_keys=False, default_flow_style=None, width=100)
+
+
+def save_rig(path: str | os.PathLike[str], rig: Rig) -> None:
+    """Write the rig file atomically (temporary file, then rename).
+
+    Parameters
+    ----------
+    path : path-like
+    rig : Rig
+    """
+    atomic_write_text(path, dumps_rig(rig))
+
+
+def load_rig(path: str | os.PathLike[str]) -> Rig:
+    """Read and validate a rig file.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    Rig
+
+    Raises
+    ------
+    RigFileError
+        If the file is missing or unreadable, or a key is missing, of the wrong shape or
+        non-finite; the message names the file and the key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise RigFileError(f"{path}: cannot read the rig file ({err.strerror})") from None
+    return loads_rig(text, source=str(path))
+
+
+def loads_rig(text: str, *, source: str = "rig file") -> Rig:
+    """Parse and validate rig-file text; ``source`` names it in error messages.
+
+    Parameters
+    ----------
+    text : str
+        YAML text.
+    source : str
+        What to call the text in error messages (usually its path).
+
+    Returns
+    -------
+    Rig
+
+    Raises
+    ------
+    RigFileError
+    """
+    try:
+        y = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise RigFileError(f"{source}: not valid YAML{where}") from None
+    if not isinstance(y, dict):
+        raise RigFileError(f"{source}: expected a mapping of rig keys at the top level")
+    r = _Reader(y, source)
+    width = r.positive_int("image_width")
+    height = r.positive_int("image_height")
+    K = r.matrix("camera_matrix", (3, 3))
+    dist = r.matrix("distortion_coefficients", None).ravel()
+    if dist.size not in DISTORTION_LENGTHS:
+        raise r.error("distortion_coefficients", f"has {dist.size} values, expected 5, 8 or 12")
+    name = y.get("camera_name", "camera")
+    try:
+        camera = Camera(K=K, dist=dist, width=width, height=height, name=str(name))
+    except ValueError as err:
+        raise r.error("camera_matrix", str(err)) from None
+    mount = _read_mount(r)
+    laser, cov, quality = _read_laser(r)
+    return Rig(camera=camera, laser=laser, mount=mount, laser_cov=cov,
+               camera_quality=dict(y.get("camera_quality") or {}), laser_quality=quality,
+               provenance=dict(y.get("provenance") or {}))
+
+
+def _read_mount(r: _Reader) -> Mount:
+    m = r.y.get("mount")
+    if m is None:
+        return Mount()
+    if not isinstance(m, dict):
+        raise r.error("mount", "is not a mapping")
+    sub = _Reader(m, r.source, prefix="mount.")
+    return Mount(height_m=sub.number("height_m", 0.25), x_m=sub.number("x_m", 0.0),
+                 y_m=sub.number("y_m", 0.0), pitch_rad=math.radians(sub.number("pitch_deg", 0.0)))
+
+
+def _read_laser(r: _Reader) -> tuple[LaserPlane | None, np.ndarray | None, dict[str, Any]]:
+    lp = r.y.get("laser_plane")
+    if lp is None:
+        return None, None, {}
+    if not isinstance(lp, dict):
+        raise r.error("laser_plane", "is not a mapping")
+    sub = _Reader(lp, r.source, prefix="laser_plane.")
+    if "normal" in lp:
+        n = sub.vector("normal", 3)
+        if np.linalg.norm(n) < 1e-9:
+            raise sub.error("normal", "is zero; a plane needs a non-zero normal")
+        plane = LaserPlane(n=n, k=sub.number("offset_m"))
+        for key, value, tol in (("tilt_deg", math.degrees(plane.tilt), 1e-4),
+                                ("baseline_m", plane.baseline, 1e-6)):
+            if key in lp and abs(sub.number(key) - value) > tol:
+                raise sub.error(key, f"is {lp[key]} but the normal and offset give {value:.6g}; "
+                                     "edit normal/offset_m or delete the derived keys")
+    elif "tilt_deg" in lp and "baseline_m" in lp:
+        plane = LaserPlane.from_tilt_baseline(math.radians(sub.number("tilt_deg")),
+                                              sub.number("baseline_m"),
+                                              math.radians(sub.number("roll_deg", 0.0)))
+    else:
+        raise sub.error("normal", "is missing (give normal and offset_m, "
+                                  "or tilt_deg and baseline_m)")
+    cov = None
+    if "covariance" in lp:
+        cov = sub.matrix("covariance", (3, 3))
+    quality = lp.get("quality") or {}
+    if not isinstance(quality, dict):
+        raise sub.error("quality", "is not a mapping")
+    return plane, cov, dict(quality)
+
+
+class _Reader:
+    """Typed access to a YAML mapping whose errors name the file and the dotted key."""
+
+    def __init__(self, y: dict[str, Any], source: str, prefix: str = "") -> None:
+        self.y, self.source, self.prefix = y, source, prefix
+
+    def error(self, key: str, problem: str) -> RigFileError:
+        return RigFileError(f"{self.source}: {self.prefix}{key} {problem}; "
+                            "fix the file or re-run lasercal calibrate")
+
+    def _get(self, key: str) -> Any:
+        if key not in self.y:
+            raise self.error(key, "is missing")
+        return self.y[key]
+
+    def positive_int(self, key: str) -> int:
+        v = self._get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+            raise self.error(key, f"is {v!r}, expected a positive integer")
+        return v
+
+    def number(self, key: str, default: float | None = None) -> float:
+        if key not in self.y and default is not None:
+            return default
+        v = self._get(key)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.error(key, f"is {v!r}, expected a finite number")
+        return float(v)
+
+    def vector(self, key: str, n: int) -> np.ndarray:
+        v = self._get(key)
+        if not isinstance(v, list) or len(v) != n:
+            size = len(v) if isinstance(v, list) else "no"
+            raise self.error(key, f"has {size} values, expected {n}")
+        return self._finite(key, v)
+
+    def matrix(self, key: str, shape: tuple[int, int] | None) -> np.ndarray:
+        m = self._get(key)
+        if not isinstance(m, dict) or "data" not in m:
+            raise self.error(key, "is not a mapping with rows, cols and data")
+        data = m["data"]
+        rows, cols = m.get("rows"), m.get("cols")
+        if not isinstance(data, list) or not isinstance(rows, int) or not isinstance(cols, int):
+            raise self.error(key, "needs integer rows and cols and a list of data")
+        if shape is not None and (rows, cols) != shape:
+            raise self.error(key, f"is {rows}x{cols}, expected {shape[0]}x{shape[1]}")
+        if len(data) != rows * cols:
+            raise self.error(f"{key}.data", f"has {len(data)} values, expected {rows * cols}")
+        return self._finite(f"{key}.data", data).reshape(rows, cols)
+
+    def _finite(self, key: str, values: list[Any]) -> np.ndarray:
+        ok = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+        arr = np.array(values, dtype=float) if ok else np.array([np.nan])
+        if not ok or not np.all(np.isfinite(arr)):
+            raise self.error(key, "has a value that is not a finite number")
+        return arr
+
+
+def save_rig_opencv(path: str | os.PathLike[str], rig: Rig) -> None:
+    """Write the rig as OpenCV ``FileStorage`` YAML (``cv2.FileStorage(path, READ)`` reads it).
+
+    Keys: ``image_width``, ``image_height``, ``camera_matrix``, ``distortion_coefficients`` and,
+    with a laser, ``laser_plane_normal`` (3x1) and ``laser_plane_offset_m``.
+
+    Parameters
+    ----------
+    path : path-like
+        Must end in ``.yaml``, ``.yml`` or ``.xml`` (FileStorage picks the format from it).
+    rig : Rig
+    """
+    import cv2
+
+    path = Path(path)
+    if path.suffix.lower() not in (".yaml", ".yml", ".xml"):
+        raise RigFileError(f"{path}: OpenCV FileStorage needs a .yaml, .yml or .xml name")
+    with atomic_path(path) as tmp:
+        fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", rig.camera.width)
+        fs.write("image_height", rig.camera.height)
+        fs.write("camera_matrix", rig.camera.K)
+        fs.write("distortion_coefficients", rig.camera.dist.reshape(1, -1))
+        if rig.laser is not None:
+            fs.write("laser_plane_normal", rig.laser.n.reshape(3, 1))
+            fs.write("laser_plane_offset_m", float(rig.laser.k))
+        fs.release()

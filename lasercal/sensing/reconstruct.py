@@ -1,0 +1,476 @@
+"""The pipeline behind ``lasercal reconstruct``: frames -> stripe -> points -> local maps -> map.
+
+Per frame (:class:`FramePipeline`, built once per rig): the stripe detector
+(:func:`lasercal.sensing.stripe.detect_stripe`, laser-off twin subtracted where one is given), the
+triangulation (:class:`lasercal.sensing.triangulate.Triangulator`) and the local map
+(:class:`lasercal.sensing.localmap.LocalMapper`). Over all frames (:func:`reconstruct`): every
+point in
+the camera frame with its pixel, frame index and ``sigma_z``; each frame's robot-frame points
+moved into the world with its robot pose and fused (:func:`lasercal.io.pointcloud.fuse_points`); and
+a 2-D occupancy grid from the per-column scans. :func:`write_reconstruction` writes the folder.
+
+Without poses every frame gets the identity pose: the frames are taken as views from one place
+(a static sensor), so the fused map and occupancy grid overlay them in the robot frame.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lasercal.io.atomic import atomic_path, atomic_write_text
+from lasercal.errors import InputImageError, LasercalError, LasercalWarning
+from lasercal.frames import T_world_robot
+from lasercal.sensing.localmap import FrameMap, LocalMapConfig, LocalMapper, Obstacle
+from lasercal.sensing.occupancy import OccupancyConfig, OccupancyGrid, occupancy_grid
+from lasercal.io.poses import Poses
+from lasercal.rig import Rig
+from lasercal.sensing.triangulate import Triangulated, Triangulator, _require_laser, plane_region
+
+__all__ = ["FrameInput", "FramePipeline", "FrameRecord", "ReconstructConfig", "Reconstruction",
+           "iter_frames", "reconstruct", "write_reconstruction"]
+
+PRESETS = ("default", "fast", "paper", "steger")
+
+
+@dataclass(frozen=True)
+class ReconstructConfig:
+    """Tunables of :func:`reconstruct`.
+
+    Attributes
+    ----------
+    preset : {"default", "fast", "paper", "steger"}
+        Stripe detector preset (``lasercal.sensing.stripe.StripeConfig.preset``).
+    localmap : LocalMapConfig
+    occupancy : OccupancyConfig
+    voxel_m, nb_neighbors, std_ratio : float, int, float
+        Fused map: voxel size and statistical outlier removal
+        (:class:`lasercal.io.pointcloud.FusionConfig`).
+    crop_to_plane : bool
+        Search for the stripe only in the image rectangle where the laser sheet can appear
+        (:func:`lasercal.sensing.triangulate.plane_region`): the same points, in about half the
+        time.
+    """
+
+    preset: str = "default"
+    localmap: LocalMapConfig = field(default_factory=LocalMapConfig)
+    occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
+    voxel_m: float = 0.01
+    nb_neighbors: int = 20
+    std_ratio: float = 2.0
+    crop_to_plane: bool = True
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset: expected one of {', '.join(PRESETS)}, got {self.preset!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class FrameInput:
+    """One frame to reconstruct: its name, laser-on image, optional laser-off twin, or an error."""
+
+    name: str
+    image: NDArray[np.uint8] | None
+    off: NDArray[np.uint8] | None = None
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    """What ``frames.jsonl`` says about one frame.
+
+    Attributes
+    ----------
+    index : int
+        Frame index (input order, skipped frames included: the pose file's ``frame``).
+    file : str
+    n_points : int
+        Valid 3-D points.
+    obstacles : tuple of Obstacle
+    free_range_m : float
+    n_no_return : int
+        Scan columns without any return.
+    time_s : float
+        Detection + triangulation + local map (decoding excluded).
+    pose : (x, y, theta) or None
+        The robot pose used for fusion (None: no pose for this frame).
+    error : str or None
+        Why the frame was skipped.
+    """
+
+    index: int
+    file: str
+    n_points: int = 0
+    obstacles: tuple[Obstacle, ...] = ()
+    free_range_m: float = float("inf")
+    n_no_return: int = 0
+    time_s: float = 0.0
+    pose: tuple[float, float, float] | None = None
+    error: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-able dictionary (one line of ``frames.jsonl``)."""
+        return {"frame": self.index, "file": self.file, "n_points": self.n_points,
+                "obstacles": [o.to_dict() for o in self.obstacles],
+                "free_range_m": _finite_or_none(self.free_range_m),
+                "n_no_return": self.n_no_return, "time_ms": round(1e3 * self.time_s, 4),
+                "pose": None if self.pose is None else list(self.pose),
+                "skipped": self.error is not None, "error": self.error}
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+@dataclass(frozen=True, eq=False)
+class Reconstruction:
+    """Everything :func:`reconstruct` found.
+
+    Attributes
+    ----------
+    frames : tuple of FrameRecord
+        Every input frame, skipped ones included.
+    p_cam, uv, frame, sigma_z : arrays
+        All valid stripe points, frame C: (N, 3) metres, (N, 2) pixels, (N,) int, (N,) metres
+        (held in memory: about 50 bytes a point, 30 kB per VGA frame).
+    map_points : (M, 3) float array, world frame
+        The fused, down-sampled, outlier-cleaned map.
+    occupancy : OccupancyGrid
+    best_map : FrameMap or None
+        The local map of the frame with the most obstacles (the bird's-eye plot); only this one
+        is kept, so a long video does not hold every frame's map in memory.
+    poses_used : bool
+        False when every frame got the identity pose.
+    """
+
+    frames: tuple[FrameRecord, ...]
+    p_cam: NDArray[np.float64]
+    uv: NDArray[np.float64]
+    frame: NDArray[np.int32]
+    sigma_z: NDArray[np.float64]
+    map_points: NDArray[np.float64]
+    occupancy: OccupancyGrid
+    best_map: FrameMap | None
+    poses_used: bool
+
+    @property
+    def n_skipped(self) -> int:
+        """Frames that could not be read."""
+        return sum(f.error is not None for f in self.frames)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able summary of the run."""
+        done = [f for f in self.frames if f.error is None]
+        t = np.array([f.time_s for f in done]) if done else np.zeros(0)
+        return {"frames": len(self.frames), "skipped": self.n_skipped, "points": len(self.p_cam),
+                "map_points": len(self.map_points),
+                "obstacles": sum(len(f.obstacles) for f in done),
+                "mean_time_ms": float(1e3 * t.mean()) if t.size else None,
+                "poses": self.poses_used}
+
+
+class FramePipeline:
+    """Stripe detection, triangulation and local map of one frame, per-rig work done once.
+
+    Parameters
+    ----------
+    rig : Rig
+        With a laser plane.
+    preset : {"default", "fast", "paper", "steger"}
+        Stripe detector preset.
+    localmap : LocalMapConfig, optional
+    crop_to_plane : bool
+        Search only the rectangle where the sheet can appear
+        (:func:`lasercal.sensing.triangulate.plane_region`, computed once here); a peak outside it
+        cannot be the stripe and would triangulate to no point.
+
+    Raises
+    ------
+    LasercalError
+        If the rig has no laser plane.
+    """
+
+    def __init__(self, rig: Rig, *, preset: str = "default",
+                 localmap: LocalMapConfig | None = None, crop_to_plane: bool = True) -> None:
+        from lasercal.sensing.stripe import StripeConfig
+
+        _require_laser(rig)
+        self.rig = rig
+        self.stripe_config = StripeConfig.preset(preset)
+        self.triangulator = Triangulator(rig)
+        self.region = plane_region(rig) if crop_to_plane else None
+        self._localmap = LocalMapConfig() if localmap is None else localmap
+        self._mappers: dict[str, LocalMapper] = {}
+
+    def mapper(self, orientation: str) -> LocalMapper:
+        """The local mapper for a stripe orientation (built on first use)."""
+        if orientation not in self._mappers:
+            self._mappers[orientation] = LocalMapper(self.rig, config=self._localmap,
+                                                     orientation=orientation)
+        return self._mappers[orientation]
+
+    def __call__(self, image: NDArray[np.uint8], *, off: NDArray[np.uint8] | None = None,
+                 frame: int = -1) -> tuple[Any, Triangulated, FrameMap]:
+        """Detect, triangulate and map one frame.
+
+        Parameters
+        ----------
+        image : (H, W, 3) uint8 RGB or (H, W) gray
+        off : same, optional
+            Laser-off twin.
+        frame : int
+            Frame index.
+
+        Returns
+        -------
+        detection : lasercal.sensing.stripe.StripeDetection
+        tri : Triangulated
+        frame_map : FrameMap
+        """
+        from lasercal.sensing.stripe import detect_stripe
+
+        det = detect_stripe(image, off=off, config=self.stripe_config, region=self.region)
+        tri = self.triangulator(det.uv, sigma_px=det.sigma_px, frame=frame,
+                                orientation=det.orientation)
+        return det, tri, self.mapper(det.orientation)(tri, frame=frame)
+
+
+def iter_frames(inputs: Iterable[str | os.PathLike[str]], *,
+                twin: tuple[str, str] | None = None) -> Iterator[FrameInput]:
+    """Frames of the command's inputs: files, folders, globs or videos, with optional twins.
+
+    Parameters
+    ----------
+    inputs : iterable of path-likes
+    twin : (on_suffix, off_suffix), optional
+        Pair ``NAME<on>`` with ``NAME<off>`` (laser-off subtraction); the off frames are not
+        reconstructed themselves.
+
+    Yields
+    ------
+    FrameInput
+        Unreadable frames have ``image=None`` and ``error`` set (a warning names them).
+
+    Raises
+    ------
+    InputImageError
+        When an input matches nothing.
+    """
+    from lasercal.sensing import images
+
+    if twin is None:
+        for item in images.iter_images(inputs):
+            yield FrameInput(item.name, item.image, None, item.error)
+        return
+    paths = images.expand_inputs(inputs)
+    tw = images.pair_twins(paths, on=twin[0], off=twin[1])
+    offs = {off for _, off in tw.pairs}
+    pair_of = dict(tw.pairs)
+    for p in paths:
+        if p in offs:
+            continue
+        try:
+            img = images.load_image(p)
+            off = images.load_image(pair_of[p]) if p in pair_of else None
+        except InputImageError as err:
+            warnings.warn(f"{err}; skipped", LasercalWarning, stacklevel=2)
+            yield FrameInput(str(p), None, None, str(err))
+            continue
+        yield FrameInput(str(p), img, off)
+
+
+def _pose_of(poses: Poses | None, index: int) -> tuple[float, float, float] | None:
+    if poses is None:
+        return (0.0, 0.0, 0.0)
+    try:
+        return poses.at(index)
+    except KeyError:
+        return None
+
+
+def reconstruct(frames: Iterable[FrameInput], rig: Rig, *, poses: Poses | None = None,
+                config: ReconstructConfig | None = None) -> Reconstruction:
+    """Reconstruct every frame, fuse the map and build the occupancy grid.
+
+    Parameters
+    ----------
+    frames : iterable of FrameInput
+        In order; the enumeration index is the frame index (matched to ``poses.frame``).
+    rig : Rig
+        With a laser plane.
+    poses : Poses, optional
+        Robot pose per frame (world frame). None: identity poses (a static sensor). A frame
+        without a pose is reconstructed but left out of the fused map and the grid (a warning
+        gives the count).
+    config : ReconstructConfig, optional
+
+    Returns
+    -------
+    Reconstruction
+
+    Raises
+    ------
+    LasercalError
+        If the rig has no laser plane.
+    InputImageError
+        If a frame's size differs from the rig's camera.
+    """
+    from lasercal.io.pointcloud import FusionConfig, fuse_points
+
+    cfg = ReconstructConfig() if config is None else config
+    _require_laser(rig)
+    pipe = FramePipeline(rig, preset=cfg.preset, localmap=cfg.localmap,
+                         crop_to_plane=cfg.crop_to_plane)
+    acc = _Accumulator(rig)
+    records: list[FrameRecord] = []
+    for i, item in enumerate(frames):
+        if item.image is None:
+            records.append(FrameRecord(index=i, file=item.name, error=item.error or "unreadable"))
+            continue
+        _check_size(item, rig)
+        t0 = time.perf_counter()
+        _, tri, fm = pipe(item.image, off=item.off, frame=i)
+        dt = time.perf_counter() - t0
+        pose = _pose_of(poses, i)
+        acc.add(tri, fm, pose)
+        records.append(FrameRecord(index=i, file=item.name, n_points=int(tri.valid.sum()),
+                                   obstacles=fm.obstacles, free_range_m=fm.free_range_m,
+                                   n_no_return=int((~fm.scan_hit).sum()), time_s=dt, pose=pose))
+    n_missing = sum(r.pose is None and r.error is None for r in records)
+    if n_missing:
+        warnings.warn(f"poses: {n_missing} frame(s) have no pose in the pose file; they are "
+                      "left out of the fused map and the occupancy grid", LasercalWarning,
+                      stacklevel=2)
+    fusion = FusionConfig(voxel_m=cfg.voxel_m, nb_neighbors=cfg.nb_neighbors,
+                          std_ratio=cfg.std_ratio)
+    return Reconstruction(frames=tuple(records), **acc.points(),
+                          map_points=fuse_points(acc.world_points(), config=fusion),
+                          occupancy=acc.grid(cfg.occupancy), best_map=acc.best,
+                          poses_used=poses is not None)
+
+
+def _check_size(item: FrameInput, rig: Rig) -> None:
+    h, w = item.image.shape[:2]
+    cam = rig.camera
+    if (w, h) != (cam.width, cam.height):
+        raise InputImageError(f"{item.name}: image is {w}x{h} but the rig's camera is "
+                              f"{cam.width}x{cam.height}; use the rig calibrated for this camera")
+
+
+class _Accumulator:
+    """Collects points and rays over frames (lists of arrays, concatenated once at the end)."""
+
+    def __init__(self, rig: Rig) -> None:
+        self.rig = rig
+        self.cam: list[tuple[NDArray, NDArray, NDArray, NDArray]] = []
+        self.world: list[NDArray] = []
+        self.rays: list[tuple[NDArray, NDArray, NDArray]] = []
+        self.best: FrameMap | None = None
+
+    def add(self, tri: Triangulated, fm: FrameMap,
+            pose: tuple[float, float, float] | None) -> None:
+        ok = tri.valid
+        self.cam.append((tri.p_cam[ok], tri.uv[ok], np.full(int(ok.sum()), tri.frame, np.int32),
+                         tri.sigma_z[ok]))
+        if self.best is None or len(fm.obstacles) >= len(self.best.obstacles):
+            self.best = fm
+        if pose is None:
+            return
+        T = T_world_robot(*pose)
+        self.world.append(fm.points_robot @ T[:3, :3].T + T[:3, 3])
+        hit = fm.scan_hit
+        r, b = fm.scan_range_m[hit], fm.scan_bearing_rad[hit]
+        ends = np.column_stack([r * np.cos(b), r * np.sin(b)]) @ T[:2, :2].T + T[:2, 3]
+        m = self.rig.mount
+        origin = T[:2, :2] @ np.array([m.x_m, m.y_m]) + T[:2, 3]
+        self.rays.append((np.broadcast_to(origin, ends.shape), ends, ~fm.scan_floor[hit]))
+
+    def points(self) -> dict[str, NDArray]:
+        if not self.cam:
+            return {"p_cam": np.zeros((0, 3)), "uv": np.zeros((0, 2)),
+                    "frame": np.zeros(0, np.int32), "sigma_z": np.zeros(0)}
+        p, uv, fr, s = (np.concatenate(a) for a in zip(*self.cam, strict=True))
+        return {"p_cam": p, "uv": uv, "frame": fr, "sigma_z": s}
+
+    def world_points(self) -> NDArray:
+        return np.concatenate(self.world) if self.world else np.zeros((0, 3))
+
+    def grid(self, config: OccupancyConfig) -> OccupancyGrid:
+        if not self.rays:
+            return occupancy_grid(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, bool),
+                                  config=config)
+        o, e, occ = (np.concatenate(a) for a in zip(*self.rays, strict=True))
+        return occupancy_grid(o, e, occ, config=config)
+
+
+def write_reconstruction(out_dir: str | os.PathLike[str], rec: Reconstruction, *,
+                  birdseye: bool = True) -> list[Path]:
+    """Write the reconstruct folder; every file atomically (temporary file, then rename).
+
+    Writes ``points.ply`` (frame C; x, y, z, u, v, frame, sigma_z), ``frames.jsonl``,
+    ``map.ply`` and ``map.pcd`` (fused, world frame), ``occupancy.png`` + ``occupancy.yaml``
+    (ROS ``map_server``) and ``birdseye.png``.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        Created if missing.
+    rec : Reconstruction
+    birdseye : bool
+        Also render ``birdseye.png`` (matplotlib).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    LasercalError
+        If the folder cannot be created or written.
+    """
+    from lasercal.io.pointcloud import write_point_cloud, write_points_ply
+    from lasercal.sensing.occupancy import save_occupancy
+
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise LasercalError(f"{out}: cannot create the output folder ({err.strerror})") from err
+    files = [out / n for n in ("points.ply", "frames.jsonl", "map.ply", "map.pcd",
+                               "occupancy.png", "occupancy.yaml")]
+    write_points_ply(files[0], rec.p_cam, rec.uv, rec.frame, rec.sigma_z)
+    atomic_write_text(files[1], "".join(json.dumps(f.to_json()) + "\n" for f in rec.frames))
+    write_point_cloud(files[2], rec.map_points)
+    write_point_cloud(files[3], rec.map_points)
+    save_occupancy(files[4], rec.occupancy)
+    if birdseye:
+        files.append(_write_birdseye(out / "birdseye.png", rec))
+    return files
+
+
+def _write_birdseye(path: Path, rec: Reconstruction) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from lasercal.plots.localmap import plot_birdseye, plot_world_map
+
+    fig = Figure(figsize=(11, 5), dpi=100)
+    ax1, ax2 = fig.subplots(1, 2)
+    plot_birdseye(ax1, rec.best_map)
+    plot_world_map(ax2, rec)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
+    return path

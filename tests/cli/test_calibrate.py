@@ -1,0 +1,173 @@
+import json
+
+import cv2
+import numpy as np
+import pytest
+import typer
+import yaml
+from tests.calib.test_board import render_views
+from typer.testing import CliRunner
+
+from lasercal.cli.calibrate import calibrate
+from tests._paths import SHARED_DATA
+
+DATA = SHARED_DATA
+
+
+@pytest.fixture(scope="module")
+def app():
+    app = typer.Typer()
+    app.command()(calibrate)
+    return app
+
+
+@pytest.fixture(scope="module")
+def views_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("views")
+    for i, v in enumerate(render_views(8)):
+        img = v.image if i % 2 else cv2.cvtColor(v.image, cv2.COLOR_RGB2GRAY)  # colour and gray
+        ext = "png" if i < 6 else "jpg"
+        cv2.imwrite(str(folder / f"view{i}.{ext}"), img[..., ::-1] if img.ndim == 3 else img)
+    return folder
+
+
+def _invoke(app, *args):
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_calibrates_rendered_views_and_reuses_cached_corners(app, views_dir, tmp_path):
+    out, report = tmp_path / "rig.yaml", tmp_path / "report"
+    r = _invoke(app, "-c", views_dir, "--board", "9x6", "--square", "0.025", "-o", out,
+                "--report", report, "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    cam = doc["summary"]["camera"]
+    assert cam["n_views"] == 8 and cam["n_images"] == 8 and cam["n_cached"] == 0
+    # renderer: ~0.05 px corner noise; 0.3 px would mean a broken detector or solver
+    assert cam["rms_px"] < 0.3
+    # QVGA, f = 300 px, 8 views: fx within 1 % (sigma is ~0.1 %), principal point within 3 px
+    assert abs(cam["intrinsics"]["fx"] - 300.0) < 3.0
+    assert abs(cam["intrinsics"]["cx"] - 159.5) < 3.0
+    for name in ("summary.json", "per_view_error.png", "residuals.png", "coverage.png"):
+        assert (report / name).is_file(), name
+    rig = yaml.safe_load(out.read_text())
+    assert rig["camera_quality"]["rms_px"] == pytest.approx(cam["rms_px"])
+    assert set(rig["camera_quality"]["std"]) >= {"fx", "fy", "cx", "cy", "k1"}
+    again = _invoke(app, "-c", views_dir, "-o", out, "--report", report, "--free-k3", "--json")
+    assert again.exit_code == 0, again.output
+    cam2 = json.loads(again.stdout)["summary"]["camera"]
+    assert cam2["n_cached"] == 8  # no detection on the re-run
+    assert "k3" in cam2["std"]
+
+
+def test_summary_table_names_the_key_figures(app, views_dir, tmp_path):
+    r = _invoke(app, "-c", f"{views_dir}/*.png", "-o", tmp_path / "rig.yaml", "--no-cache")
+    assert r.exit_code == 0, r.output
+    for key in ("views used", "6 of 6", "RMS reprojection error", "cross-validation", "fx", "cy",
+                "rig written to"):
+        assert key in r.stdout, key
+    quiet = _invoke(app, "-c", views_dir, "-o", tmp_path / "rig2.yaml", "--no-cache", "-q")
+    assert quiet.exit_code == 0 and quiet.stdout == ""
+
+
+def test_wrong_board_size_hints_at_inner_corners(app, views_dir, tmp_path):
+    out = tmp_path / "rig.yaml"
+    r = _invoke(app, "-c", views_dir, "--board", "10x7", "-o", out, "--no-cache")
+    assert r.exit_code == 2
+    assert "no 10x7 checkerboard" in r.stderr and "view0.png" in r.stderr
+    assert "9x6" in r.stderr and "INNER" in r.stderr
+    assert "Traceback" not in r.output
+    assert not out.exists()
+
+
+def test_too_few_views_and_corrupt_files(app, views_dir, tmp_path):
+    folder = tmp_path / "few"
+    folder.mkdir()
+    for name in ("view0.png", "view1.png"):
+        (folder / name).write_bytes((views_dir / name).read_bytes())
+    (folder / "broken.png").write_bytes(b"\x89PNG not really")
+    out = tmp_path / "rig.yaml"
+    r = _invoke(app, "-c", folder, "-o", out, "--no-cache")
+    assert r.exit_code == 2
+    assert "broken.png" in r.stderr  # the warning names the corrupt file
+    assert "only 2 of 3" in r.stderr and "at least 3" in r.stderr
+    assert not out.exists()
+
+
+def test_mixed_sizes_name_the_odd_file(app, views_dir, tmp_path):
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    for i in range(3):
+        (folder / f"a{i}.png").write_bytes((views_dir / f"view{i}.png").read_bytes())
+    cv2.imwrite(str(folder / "b.png"), np.zeros((100, 120), np.uint8))
+    r = _invoke(app, "-c", folder, "-o", tmp_path / "rig.yaml", "--no-cache")
+    assert r.exit_code == 2
+    assert "b.png" in r.stderr and "120x100" in r.stderr and "320x240" in r.stderr
+
+
+def test_bad_arguments_exit_2_without_a_rig(app, views_dir, tmp_path):
+    out = tmp_path / "rig.yaml"
+    cases = [("-c", tmp_path / "missing", "-o", out),
+             ("-c", views_dir, "--board", "nine", "-o", out),
+             ("-c", views_dir, "-o", tmp_path / "nofolder" / "rig.yaml"),
+             ("-o", out),
+             ("-c", views_dir, "--detector", "magic", "-o", out)]
+    for args in cases:
+        r = _invoke(app, *args, "--no-cache")
+        assert r.exit_code == 2, (args, r.output)
+        assert r.stderr.strip().count("\n") == 0, r.stderr  # one line
+        assert not out.exists()
+
+
+def test_real_views_all_used_with_low_rms(app, tmp_path):
+    folder = DATA / "opencv_right"
+    if not folder.is_dir():
+        pytest.skip("../shared/data/opencv_right is absent")
+    r = _invoke(app, "-c", folder, "--board", "9x6", "--square", "0.025",
+                "-o", tmp_path / "rig.yaml", "--report", tmp_path / "rep", "--json")
+    assert r.exit_code == 0, r.output
+    cam = json.loads(r.stdout)["summary"]["camera"]
+    dropped = {d["view"] for d in cam["dropped"] if d["what"] == "view"}
+    assert cam["n_views"] + len(dropped) + len(cam["skipped_images"]) == 13
+    assert all(d["reason"] for d in cam["dropped"])
+    assert cam["n_views"] == 13  # measured: every view is good
+    assert cam["rms_px"] < 0.3  # the bar; measured 0.18 px
+
+
+def test_help_says_inner_corners(app):
+    r = _invoke(app, "--help")
+    assert r.exit_code == 0
+    assert "INNER" in r.stdout and "corners" in r.stdout
+
+
+@pytest.mark.slow
+def test_laser_plane_from_stripes_then_reused_intrinsics(app, views_dir, tmp_path):
+    from tests.calib.test_board import BOARD, CAM, board_pose
+
+    from lasercal.sim.render import Renderer
+    from lasercal.sim.render.config import paper_laser
+
+    stripes = tmp_path / "stripes"
+    stripes.mkdir()
+    renderer, laser = Renderer(CAM), paper_laser(tilt_deg=5.0, baseline_m=0.06)
+    for i, (tilt, centre) in enumerate([((20, 0), (0.5, 0.6)), ((-15, 10), (0.5, 0.65)),
+                                        ((10, -20), (0.45, 0.6)), ((25, 15), (0.55, 0.62))]):
+        T = board_pose(CAM, BOARD, tilt_deg=tilt, centre=centre, z=0.45 + 0.05 * i)
+        for name, spec in (("on", laser), ("off", None)):
+            img = renderer.board_view(spec, BOARD, T, rng=10 * i + (name == "on")).image
+            cv2.imwrite(str(stripes / f"p{i}_{name}.png"), img[..., ::-1])
+    out = tmp_path / "rig.yaml"
+    r = _invoke(app, "-c", views_dir, "--stripes", stripes, "-o", out, "--no-cache", "--json")
+    assert r.exit_code == 0, r.output
+    las = json.loads(r.stdout)["summary"]["laser"]
+    # the laser fit's own budget is the laser issue's; here: the plane reached the rig file,
+    # within 0.5 deg and 3 mm of the rendered one (gross plumbing errors are degrees off)
+    assert abs(las["tilt_deg"] - 5.0) < 0.5 and abs(las["baseline_m"] - 0.06) < 3e-3
+    rig = yaml.safe_load(out.read_text())
+    assert "laser_plane" in rig and "camera_quality" in rig
+    out2 = tmp_path / "rig2.yaml"
+    r2 = _invoke(app, "--camera", out, "--stripes", stripes, "-o", out2, "--json")
+    assert r2.exit_code == 0, r2.output
+    assert json.loads(r2.stdout)["summary"]["camera"]["reused"] is True
+    rig2 = yaml.safe_load(out2.read_text())
+    assert rig2["camera_matrix"] == rig["camera_matrix"]

@@ -1,0 +1,74 @@
+import sys
+
+import numpy as np
+import pytest
+
+from lasercal.io.pointcloud import (
+    FusionConfig,
+    fuse_points,
+    read_points_ply,
+    write_point_cloud,
+    write_points_ply,
+)
+
+
+def test_points_ply_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(50, 3))
+    uv = rng.uniform(0, 640, size=(50, 2))
+    fr = np.arange(50) // 10
+    sz = rng.uniform(0, 0.01, 50)
+    write_points_ply(tmp_path / "points.ply", p, uv, fr, sz)
+    rec = read_points_ply(tmp_path / "points.ply")
+    # float32 storage: relative precision 6e-8
+    np.testing.assert_allclose(np.column_stack([rec["x"], rec["y"], rec["z"]]), p, rtol=1e-6)
+    np.testing.assert_allclose(np.column_stack([rec["u"], rec["v"]]), uv, rtol=1e-6)
+    np.testing.assert_array_equal(rec["frame"], fr)
+    np.testing.assert_allclose(rec["sigma_z"], sz, rtol=1e-6)
+    import open3d as o3d
+
+    cloud = o3d.io.read_point_cloud(str(tmp_path / "points.ply"))
+    assert len(cloud.points) == 50                # a standard reader accepts the file
+
+
+def test_points_ply_refuses_mismatch(tmp_path):
+    with pytest.raises(ValueError, match="lengths differ"):
+        write_points_ply(tmp_path / "p.ply", np.zeros((3, 3)), np.zeros((2, 2)), [0, 0, 0],
+                         [0, 0, 0])
+    assert not list(tmp_path.iterdir())
+
+
+def test_fuse_downsamples_and_removes_outliers():
+    rng = np.random.default_rng(1)
+    # a dense wall patch (1 mm spacing) plus 10 far outliers
+    y, z = np.meshgrid(np.linspace(0, 0.3, 301), np.linspace(0, 0.1, 101))
+    wall = np.column_stack([np.ones(y.size), y.ravel(), z.ravel()])
+    out = rng.uniform(3, 5, size=(10, 3))
+    fused = fuse_points(np.vstack([wall, out]), config=FusionConfig(voxel_m=0.01))
+    # 1 cm voxels over 0.3 x 0.1 m: about 31 x 11 occupied voxels
+    assert 250 < len(fused) < 400
+    assert np.all(np.linalg.norm(fused, axis=1) < 2.0)
+
+
+def test_write_point_cloud_ply_pcd_and_empty(tmp_path):
+    import open3d as o3d
+
+    p = np.random.default_rng(2).normal(size=(20, 3))
+    for name in ("map.ply", "map.pcd"):
+        write_point_cloud(tmp_path / name, p)
+        np.testing.assert_allclose(np.asarray(o3d.io.read_point_cloud(str(tmp_path / name)).points),
+                                   p, atol=1e-6)
+    write_point_cloud(tmp_path / "empty.pcd", np.zeros((0, 3)))
+    assert (tmp_path / "empty.pcd").read_text().startswith("VERSION")
+    with pytest.raises(ValueError, match=".ply or .pcd"):
+        write_point_cloud(tmp_path / "map.xyz", p)
+
+
+def test_core_modules_do_not_import_open3d():
+    import subprocess
+
+    code = ("import sys, lasercal.sensing.triangulate, lasercal.sensing.localmap, "
+            "lasercal.sensing.occupancy, lasercal.sensing.reconstruct; "
+            "print(*(m in sys.modules for m in ('open3d', 'matplotlib', 'typer')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False", "False"]
