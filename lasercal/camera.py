@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lasercal.errors import ConfigError
+
 __all__ = ["DISTORTION_LENGTHS", "Camera"]
 
 #: Lengths of OpenCV's distortion vector that lasercal accepts: plumb_bob (5), rational (8) and
@@ -23,7 +25,7 @@ def _as_points(a: ArrayLike, name: str, dim: int) -> NDArray[np.float64]:
     if arr.ndim == 1 and arr.shape[0] == dim:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != dim:
-        raise ValueError(f"{name}: expected shape (N, {dim}), got {np.shape(a)}")
+        raise ConfigError(f"{name}: expected shape (N, {dim}), got {np.shape(a)}")
     return arr
 
 
@@ -61,13 +63,13 @@ class Camera:
         if dist.size < 5:
             dist = np.concatenate([dist, np.zeros(5 - dist.size)])
         if K.shape != (3, 3) or not np.all(np.isfinite(K)):
-            raise ValueError(f"K: expected a finite 3x3 matrix, got shape {K.shape}")
+            raise ConfigError(f"K: expected a finite 3x3 matrix, got shape {K.shape}")
         if K[0, 0] <= 0 or K[1, 1] <= 0 or K[0, 1] != 0 or np.any(K[2] != (0, 0, 1)):
-            raise ValueError("K: expected [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
+            raise ConfigError("K: expected [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
         if dist.size not in DISTORTION_LENGTHS or not np.all(np.isfinite(dist)):
-            raise ValueError(f"dist: expected 5, 8 or 12 finite coefficients, got {dist.size}")
+            raise ConfigError(f"dist: expected 5, 8 or 12 finite coefficients, got {dist.size}")
         if int(self.width) <= 0 or int(self.height) <= 0:
-            raise ValueError(f"image size: expected positive, got {self.width}x{self.height}")
+            raise ConfigError(f"image size: expected positive, got {self.width}x{self.height}")
         K.setflags(write=False)
         dist.setflags(write=False)
         object.__setattr__(self, "K", K)
@@ -166,7 +168,7 @@ class Camera:
         """
         p = _as_points(p_cam, "p_cam", 3)
         if np.any(p[:, 2] <= 0):
-            raise ValueError("p_cam: points with z <= 0 have no image; use project_masked")
+            raise ConfigError("p_cam: points with z <= 0 have no image; use project_masked")
         return self._project(p)
 
     def project_masked(self, p_cam: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:

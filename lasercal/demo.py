@@ -18,24 +18,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lasercal.calib import pipeline as calibration
-
-from lasercal.sim import datasets
-
-from lasercal.sensing import reconstruct
-
-from lasercal.io import rigfile
-
-from lasercal.sim import loop as sim
-
-from lasercal.sim import outputs as simfiles
-
-from lasercal.io import worldfile
-
-from lasercal.sim import worlds
 from lasercal.errors import InputImageError
+from lasercal.io import rigfile, worldfile
 from lasercal.io.poses import read_poses
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
+from lasercal.sensing import reconstruct
+from lasercal.sim import datasets, worlds
+from lasercal.sim import loop as sim
+from lasercal.sim import outputs as simfiles
 
 __all__ = ["DemoResult", "bundled_data", "match_depth_errors", "run_demo"]
 

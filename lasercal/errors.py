@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "DegenerateGeometryError",
     "InputImageError",
+    "ConfigError",
     "LasercalError",
     "LasercalWarning",
     "PoseFileError",
@@ -19,6 +20,10 @@ __all__ = [
 
 class LasercalError(Exception):
     """Base class of every error lasercal raises on purpose."""
+
+
+class ConfigError(LasercalError, ValueError):
+    """An argument or configuration value is out of range, of the wrong shape or unknown."""
 
 
 class RigFileError(LasercalError, ValueError):

@@ -12,7 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Mount", "T_world_robot", "apply_transform", "invert_transform"]
+from lasercal._typing import FloatLike
+
+__all__ = ["Mount", "T_from_rvec_tvec", "T_world_robot", "apply_transform", "invert_transform",
+           "robot_to_world_xy", "rotation_z", "world_to_robot_xy", "wrap_angle"]
 
 # Camera axes in the robot frame for a level camera: x_c -> -y_r, y_c -> -z_r, z_c -> x_r.
 _R_ROBOT_CAM_LEVEL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -134,3 +137,121 @@ def invert_transform(T_a_b: ArrayLike) -> NDArray[np.float64]:
     out[:3, :3] = T[:3, :3].T
     out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
     return out
+
+
+def T_from_rvec_tvec(rvec: ArrayLike, tvec: ArrayLike) -> NDArray[np.float64]:
+    """4x4 transform from OpenCV's rotation vector and translation (``solvePnP``'s output).
+
+    Parameters
+    ----------
+    rvec : (3,) float array
+        Rotation vector (axis times angle, radians) of ``T_a_b``, as OpenCV returns it.
+    tvec : (3,) float array
+        Translation of ``T_a_b``, metres.
+
+    Returns
+    -------
+    T_a_b : (4, 4) float array
+
+    Examples
+    --------
+    >>> T = T_from_rvec_tvec([0.0, 0.0, np.pi / 2], [1.0, 0.0, 0.0])
+    >>> apply_transform(T, [[1.0, 0.0, 0.0]]).round(12)
+    array([[1., 1., 0.]])
+    """
+    import cv2  # the one cv2 call of the geometry core: Rodrigues' formula
+
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
+    T[:3, 3] = np.asarray(tvec, dtype=np.float64).reshape(3)
+    return T
+
+
+def rotation_z(psi: float) -> NDArray[np.float64]:
+    """3x3 rotation by ``psi`` radians about z (counter-clockwise seen from +z).
+
+    Parameters
+    ----------
+    psi : float
+        Angle, radians.
+
+    Returns
+    -------
+    (3, 3) float array
+    """
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def wrap_angle(angle: FloatLike) -> FloatLike:
+    """Wrap angles to [-pi, pi] (the angle of the unit complex number ``exp(i angle)``).
+
+    Parameters
+    ----------
+    angle : float or float array
+        Radians.
+
+    Returns
+    -------
+    float or float array
+        The same angle, in [-pi, pi]; a float for a float.
+
+    Examples
+    --------
+    >>> round(wrap_angle(3 * np.pi / 2), 12)
+    -1.570796326795
+    """
+    wrapped = np.angle(np.exp(1j * np.asarray(angle, dtype=np.float64)))
+    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def robot_to_world_xy(pose: ArrayLike, xy_robot: ArrayLike) -> NDArray[np.float64]:
+    """Floor points from the robot frame to the world frame.
+
+    Parameters
+    ----------
+    pose : (3,) float array
+        Robot pose ``(x, y, theta)`` in the world, metres and radians.
+    xy_robot : (N, 2) float array
+        Points in the robot frame, metres.
+
+    Returns
+    -------
+    xy_world : (N, 2) float array
+
+    Examples
+    --------
+    >>> robot_to_world_xy([1.0, 0.0, np.pi / 2], [[1.0, 0.0]]).round(12)
+    array([[1., 1.]])
+    """
+    x, y, theta = np.asarray(pose, dtype=np.float64)[:3]
+    p = np.atleast_2d(np.asarray(xy_robot, dtype=np.float64))
+    c, s = np.cos(theta), np.sin(theta)
+    return np.column_stack([x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]])
+
+
+def world_to_robot_xy(pose: ArrayLike, xy_world: ArrayLike) -> NDArray[np.float64]:
+    """Floor points from the world frame to the robot frame.
+
+    The inverse of :func:`robot_to_world_xy`.
+
+    Parameters
+    ----------
+    pose : (3,) float array
+        Robot pose ``(x, y, theta)`` in the world, metres and radians.
+    xy_world : (N, 2) float array
+        Points in the world frame, metres.
+
+    Returns
+    -------
+    xy_robot : (N, 2) float array
+
+    Examples
+    --------
+    >>> world_to_robot_xy([1.0, 0.0, np.pi / 2], [[1.0, 1.0]]).round(12)
+    array([[1., 0.]])
+    """
+    x, y, theta = np.asarray(pose, dtype=np.float64)[:3]
+    d = np.atleast_2d(np.asarray(xy_world, dtype=np.float64)) - (x, y)
+    c, s = np.cos(theta), np.sin(theta)
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])

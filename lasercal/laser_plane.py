@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lasercal.errors import ConfigError
+
 __all__ = ["LaserPlane"]
 
 
@@ -41,10 +43,10 @@ class LaserPlane:
     def __post_init__(self) -> None:
         n = np.array(self.n, dtype=np.float64).ravel()
         if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.isfinite(self.k):
-            raise ValueError(f"laser plane: expected a finite 3-vector normal and offset, got {n}")
+            raise ConfigError(f"laser plane: expected a finite 3-vector normal and offset, got {n}")
         norm = float(np.linalg.norm(n))
         if norm < 1e-12:
-            raise ValueError("laser plane: the normal is zero")
+            raise ConfigError("laser plane: the normal is zero")
         n = n / norm
         n.setflags(write=False)
         object.__setattr__(self, "n", n)
@@ -133,7 +135,7 @@ class LaserPlane:
         """
         r = np.asarray(rays, dtype=np.float64)
         if r.ndim != 2 or r.shape[1] != 3:
-            raise ValueError(f"rays: expected shape (N, 3), got {r.shape}")
+            raise ConfigError(f"rays: expected shape (N, 3), got {r.shape}")
         denom = r @ self.n
         with np.errstate(divide="ignore", invalid="ignore"):
             t = self.k / denom

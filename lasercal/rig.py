@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lasercal.camera import Camera
+from lasercal.errors import ConfigError
 from lasercal.frames import Mount
 from lasercal.laser_plane import LaserPlane
 
@@ -46,7 +47,7 @@ class Rig:
         if self.laser_cov is not None:
             cov = np.array(self.laser_cov, dtype=np.float64)
             if cov.shape != (3, 3) or not np.all(np.isfinite(cov)):
-                raise ValueError("laser_cov: expected a finite 3x3 covariance")
+                raise ConfigError("laser_cov: expected a finite 3x3 covariance")
             cov.setflags(write=False)
             object.__setattr__(self, "laser_cov", cov)
 

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from lasercal.errors import ConfigError
 from lasercal.scene import Checkerboard
 
 __all__ = ["BoardConfig", "BoardDetection", "alternative_board_sizes", "detect_board", "to_gray"]
@@ -57,11 +58,11 @@ class BoardConfig:
 
     def __post_init__(self) -> None:
         if self.detector not in ("auto", "classic", "sb"):
-            raise ValueError(f"detector: expected auto, classic or sb, got {self.detector!r}")
+            raise ConfigError(f"detector: expected auto, classic or sb, got {self.detector!r}")
         if not 0.05 <= self.subpix_fraction <= 0.5:
-            raise ValueError(f"subpix_fraction: expected 0.05..0.5, got {self.subpix_fraction}")
+            raise ConfigError(f"subpix_fraction: expected 0.05..0.5, got {self.subpix_fraction}")
         if self.subpix_half_px is not None and self.subpix_half_px < 1:
-            raise ValueError(f"subpix_half_px: expected >= 1, got {self.subpix_half_px}")
+            raise ConfigError(f"subpix_half_px: expected >= 1, got {self.subpix_half_px}")
 
     def key(self) -> str:
         """Short text identifying the settings that change detected corners (for caches)."""
@@ -111,7 +112,7 @@ def to_gray(image: NDArray[np.generic]) -> NDArray[np.uint8]:
     if img.ndim == 3 and img.shape[2] in (3, 4):
         img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_RGB2GRAY)
     if img.ndim != 2 or min(img.shape) < 8:
-        raise ValueError(f"image: expected (H, W) or (H, W, 3), got shape {np.shape(image)}")
+        raise ConfigError(f"image: expected (H, W) or (H, W, 3), got shape {np.shape(image)}")
     if img.dtype == np.uint16:
         img = (img >> 8).astype(np.uint8)
     elif img.dtype != np.uint8:

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lasercal.camera import Camera
-from lasercal.errors import InputImageError
+from lasercal.errors import ConfigError, InputImageError
 from lasercal.scene import Checkerboard
 
 __all__ = [
@@ -100,9 +100,9 @@ class IntrinsicsConfig:
 
     def __post_init__(self) -> None:
         if self.min_views < 3:
-            raise ValueError(f"min_views: expected >= 3, got {self.min_views}")
+            raise ConfigError(f"min_views: expected >= 3, got {self.min_views}")
         if not 0 < self.max_drop_fraction < 1:
-            raise ValueError(f"max_drop_fraction: expected 0..1, got {self.max_drop_fraction}")
+            raise ConfigError(f"max_drop_fraction: expected 0..1, got {self.max_drop_fraction}")
 
     @property
     def flags(self) -> int:
@@ -395,7 +395,7 @@ def calibrate_intrinsics(
     img = [np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in corners_uv]
     names = list(names) if names is not None else [f"view{i}" for i in range(len(img))]
     if len(names) != len(img) or any(len(c) != len(obj_all) for c in img):
-        raise ValueError(f"corners_uv: expected {len(names)} views of {len(obj_all)} corners each")
+        raise ConfigError(f"corners_uv: expected {len(names)} views of {len(obj_all)} corners each")
     if len(img) < config.min_views:
         raise InputImageError(
             f"only {len(img)} usable checkerboard view(s); at least {config.min_views} are needed "

@@ -31,10 +31,10 @@ from scipy.sparse import lil_matrix
 
 from lasercal.calib.board import BoardConfig, detect_board
 from lasercal.camera import Camera
-from lasercal.errors import DegenerateGeometryError, InputImageError, LasercalWarning
-from lasercal.sensing.images import expand_inputs, load_image, pair_twins
+from lasercal.errors import ConfigError, DegenerateGeometryError, InputImageError, LasercalWarning
 from lasercal.laser_plane import LaserPlane
 from lasercal.scene import Checkerboard
+from lasercal.sensing.images import expand_inputs, load_image, pair_twins
 from lasercal.sensing.stripe import StripeConfig, detect_stripe
 
 __all__ = [
@@ -253,10 +253,10 @@ def board_pose_from_corners(
     uv_all = np.asarray(corners_uv, dtype=np.float64).reshape(-1, 2)
     obj_all = board.corners_board()
     if uv_all.shape[0] != obj_all.shape[0]:
-        raise ValueError(f"corners_uv: {uv_all.shape[0]} corners, board has {obj_all.shape[0]}")
+        raise ConfigError(f"corners_uv: {uv_all.shape[0]} corners, board has {obj_all.shape[0]}")
     keep = np.ones(len(uv_all), bool) if valid is None else np.asarray(valid, bool).ravel()
     if keep.shape != (len(uv_all),) or keep.sum() < 6:
-        raise ValueError(f"valid: need a mask of {len(uv_all)} with at least 6 True")
+        raise ConfigError(f"valid: need a mask of {len(uv_all)} with at least 6 True")
     uv, obj = uv_all[keep], obj_all[keep]
     ok, rvec, tvec = cv2.solvePnP(obj, uv, camera.K, camera.dist, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
@@ -332,7 +332,7 @@ def stripe_points_on_board(
     T = np.asarray(T_cam_board, dtype=np.float64)
     sig = np.ones(len(uv)) if sigma_px is None else np.asarray(sigma_px, dtype=np.float64).ravel()
     if sig.shape[0] != uv.shape[0]:
-        raise ValueError(f"sigma_px: {sig.shape[0]} values for {uv.shape[0]} centres")
+        raise ConfigError(f"sigma_px: {sig.shape[0]} values for {uv.shape[0]} centres")
     rays = camera.rays(uv) if len(uv) else np.zeros((0, 3))
     b, t = T[:3, 2], T[:3, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -479,7 +479,7 @@ def fit_laser_plane(
     p = np.asarray(points_cam, dtype=np.float64).reshape(-1, 3)
     ids = np.asarray(pose_id).astype(int).ravel()
     if ids.shape[0] != p.shape[0] or not np.all(np.isfinite(p)):
-        raise ValueError("points_cam: expected finite (N, 3) points with one pose_id each")
+        raise ConfigError("points_cam: expected finite (N, 3) points with one pose_id each")
     check_plane_geometry(p, ids, min_span_m=min_span_m, min_depth_range_m=0.0)
     gen = np.random.default_rng(rng)
     idx = _ransac_samples(ids, n_iter, gen)
@@ -1023,7 +1023,7 @@ def _camera_with(camera: Camera, name: str, delta: float) -> Camera:
             dist = np.concatenate([dist, np.zeros(8 - dist.size)])
         dist[_DIST_INDEX[name]] += delta
     else:
-        raise ValueError(f"intrinsics_names: unknown parameter {name!r}; expected fx, fy, cx, "
+        raise ConfigError(f"intrinsics_names: unknown parameter {name!r}; expected fx, fy, cx, "
                          "cy, k1..k6, p1, p2")
     return Camera(K=K, dist=dist, width=camera.width, height=camera.height, name=camera.name)
 
@@ -1132,7 +1132,7 @@ def calibrate_laser_observations(
         c_int = np.asarray(intrinsics_cov, dtype=np.float64)
         int_names = list(intrinsics_names or [])
         if c_int.shape != (len(int_names), len(int_names)):
-            raise ValueError(f"intrinsics_cov: shape {c_int.shape} does not match "
+            raise ConfigError(f"intrinsics_cov: shape {c_int.shape} does not match "
                              f"intrinsics_names ({len(int_names)} names)")
         extra = _intrinsics_cov_nk(ref, used, poses, camera, board, int_names, c_int)
         cov, normal_std = plane_params_cov(ref.plane, ref.cov_nk + extra, ref.basis)

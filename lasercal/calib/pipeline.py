@@ -26,12 +26,12 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.calib.board import BoardConfig, alternative_board_sizes, detect_board
+from lasercal.calib.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_intrinsics
 from lasercal.camera import Camera
 from lasercal.errors import InputImageError, LasercalWarning
 from lasercal.frames import Mount
-from lasercal.calib.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_intrinsics
+from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
 

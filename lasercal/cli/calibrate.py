@@ -67,13 +67,12 @@ def calibrate(
     import cv2
 
     from lasercal.calib import pipeline as calibration
-
-    from lasercal.io import rigfile
     from lasercal.calib.board import BoardConfig
+    from lasercal.calib.intrinsics import IntrinsicsConfig
     from lasercal.cli._common import die, emit_json, progress, report_warnings
     from lasercal.errors import InputImageError, LasercalError
     from lasercal.frames import Mount
-    from lasercal.calib.intrinsics import IntrinsicsConfig
+    from lasercal.io import rigfile
 
     silent = quiet or json_out
     written: list[Path] = []

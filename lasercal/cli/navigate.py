@@ -28,10 +28,10 @@ def navigate(
 
     Example: lasercal navigate 'run/*.png' --calib rig.yaml -o nav/
     """
-    from lasercal.io import rigfile
-    from lasercal.nav.replay import replay_sequence
     from lasercal.cli._common import console, die, emit_json, report_warnings
     from lasercal.errors import LasercalError
+    from lasercal.io import rigfile
+    from lasercal.nav.replay import replay_sequence
     from lasercal.sensing.images import iter_images
 
     silent = quiet or json_out

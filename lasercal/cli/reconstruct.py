@@ -37,9 +37,9 @@ def reconstruct(
 
     Example: lasercal reconstruct 'run/*.png' --calib rig.yaml -o recon/ --poses poses.csv
     """
-    from lasercal.io import rigfile
     from lasercal.cli._common import die, emit_json, progress, report_warnings
     from lasercal.errors import LasercalError
+    from lasercal.io import rigfile
     from lasercal.io.poses import read_poses
     from lasercal.sensing.reconstruct import ReconstructConfig, iter_frames, write_reconstruction
     from lasercal.sensing.reconstruct import reconstruct as run

@@ -23,8 +23,8 @@ def render(
     Example: lasercal render calib_data/spec.yaml -o calib_data
     """
     from lasercal.cli._common import console, die, emit_json, progress, report_warnings
-    from lasercal.sim.datasets import load_dataset_spec, render_dataset
     from lasercal.errors import LasercalError
+    from lasercal.sim.datasets import load_dataset_spec, render_dataset
 
     try:
         parsed = load_dataset_spec(spec)

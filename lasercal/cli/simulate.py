@@ -40,12 +40,12 @@ def simulate(
 
     Example: lasercal simulate paper_fig11 -o sim/ --frames
     """
-    from lasercal.io import rigfile
-    from lasercal.sim import loop as sim
-    from lasercal.sim.outputs import write_sim_outputs
     from lasercal.cli._common import console, die, emit_json
     from lasercal.errors import LasercalError
+    from lasercal.io import rigfile
     from lasercal.io.worldfile import load_world
+    from lasercal.sim import loop as sim
+    from lasercal.sim.outputs import write_sim_outputs
     from lasercal.sim.worlds import bundled_worlds, world_path
 
     path = Path(world)

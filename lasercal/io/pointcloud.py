@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lasercal.errors import ConfigError
 from lasercal.io.atomic import atomic_path
 
 __all__ = ["FusionConfig", "fuse_points", "read_points_ply", "write_point_cloud",
@@ -52,7 +53,7 @@ class FusionConfig:
 
     def __post_init__(self) -> None:
         if self.voxel_m < 0 or self.nb_neighbors < 0 or self.std_ratio <= 0:
-            raise ValueError(f"FusionConfig: want voxel_m >= 0, nb_neighbors >= 0, "
+            raise ConfigError(f"FusionConfig: want voxel_m >= 0, nb_neighbors >= 0, "
                              f"std_ratio > 0, got {self}")
 
 
@@ -80,7 +81,7 @@ def write_points_ply(path: str | os.PathLike[str], p_cam: ArrayLike, uv: ArrayLi
     fr = np.asarray(frame).ravel()
     sz = np.asarray(sigma_z, dtype=np.float64).ravel()
     if not (len(p) == len(uv) == len(fr) == len(sz)):
-        raise ValueError(f"write_points_ply: lengths differ: p_cam {len(p)}, uv {len(uv)}, "
+        raise ConfigError(f"write_points_ply: lengths differ: p_cam {len(p)}, uv {len(uv)}, "
                          f"frame {len(fr)}, sigma_z {len(sz)}")
     rec = np.empty(len(p), dtype=_PLY_FIELDS)
     rec["x"], rec["y"], rec["z"] = p[:, 0], p[:, 1], p[:, 2]
@@ -114,10 +115,10 @@ def read_points_ply(path: str | os.PathLike[str]) -> NDArray[np.void]:
     data = Path(path).read_bytes()
     end = data.find(b"end_header\n")
     if not data.startswith(b"ply") or end < 0:
-        raise ValueError(f"{path}: not a PLY file")
+        raise ConfigError(f"{path}: not a PLY file")
     header = data[:end].decode("ascii").splitlines()
     if "format binary_little_endian 1.0" not in header:
-        raise ValueError(f"{path}: expected binary_little_endian PLY")
+        raise ConfigError(f"{path}: expected binary_little_endian PLY")
     n = next(int(h.split()[2]) for h in header if h.startswith("element vertex"))
     return np.frombuffer(data, dtype=_PLY_FIELDS, count=n, offset=end + len(b"end_header\n"))
 
@@ -171,7 +172,7 @@ def write_point_cloud(path: str | os.PathLike[str], points: ArrayLike) -> None:
 
     path = Path(path)
     if path.suffix not in (".ply", ".pcd"):
-        raise ValueError(f"{path}: expected a .ply or .pcd file name")
+        raise ConfigError(f"{path}: expected a .ply or .pcd file name")
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
     with atomic_path(path) as tmp:

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.io.atomic import atomic_write_text
 from lasercal.errors import PoseFileError
+from lasercal.io.atomic import atomic_write_text
 
 __all__ = ["POSES_HEADER", "Poses", "read_poses", "write_poses"]
 

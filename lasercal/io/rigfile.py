@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.camera import DISTORTION_LENGTHS, Camera
 from lasercal.errors import RigFileError
 from lasercal.frames import Mount
+from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.laser_plane import LaserPlane
 from lasercal.rig import Rig
 

@@ -27,6 +27,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from lasercal.errors import ConfigError
+
 __all__ = ["ControlConfig", "WheelCommand", "saturate", "setpoint_command", "turn_command"]
 
 
@@ -56,7 +58,7 @@ class ControlConfig:
         for name in ("g1", "g2", "g3", "g4", "max_wheel_speed_rad_s"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
-                raise ValueError(
+                raise ConfigError(
                     f"ControlConfig.{name}: expected a finite number >= 0, got {value}")
 
 
@@ -94,9 +96,9 @@ def saturate(omega_l: float, omega_r: float, limit: float) -> WheelCommand:
     WheelCommand(omega_l=2.5, omega_r=10.0)
     """
     if not limit > 0:
-        raise ValueError(f"limit: expected a positive wheel-speed limit, got {limit}")
+        raise ConfigError(f"limit: expected a positive wheel-speed limit, got {limit}")
     if not (np.isfinite(omega_l) and np.isfinite(omega_r)):
-        raise ValueError(f"wheel speeds: expected finite values, got {omega_l}, {omega_r}")
+        raise ConfigError(f"wheel speeds: expected finite values, got {omega_l}, {omega_r}")
     peak = max(abs(omega_l), abs(omega_r))
     scale = 1.0 if peak <= limit else limit / peak
     return WheelCommand(float(omega_l * scale), float(omega_r * scale))
@@ -134,9 +136,9 @@ def turn_command(
     WheelCommand(omega_l=-1.0, omega_r=5.0)
     """
     if direction not in ("left", "right"):
-        raise ValueError(f"direction: expected 'left' or 'right', got {direction!r}")
+        raise ConfigError(f"direction: expected 'left' or 'right', got {direction!r}")
     if not 0.0 <= forward_scale <= 1.0:
-        raise ValueError(f"forward_scale: expected a value in [0, 1], got {forward_scale}")
+        raise ConfigError(f"forward_scale: expected a value in [0, 1], got {forward_scale}")
     mu = -1.0 if direction == "left" else 1.0
     g1 = config.g1 * forward_scale
     return saturate(g1 + mu * config.g2, g1 - mu * config.g2, config.max_wheel_speed_rad_s)
@@ -190,11 +192,11 @@ def setpoint_command(
     """
     g = np.asarray(goal_robot, dtype=np.float64).ravel()
     if g.shape != (2,) or not np.all(np.isfinite(g)):
-        raise ValueError(f"goal_robot: expected (x, y) finite in the robot frame, got {goal_robot}")
+        raise ConfigError(f"goal_robot: expected (x, y) finite, robot frame, got {goal_robot}")
     if not d_s >= 0:
-        raise ValueError(f"d_s: expected a distance >= 0 metres, got {d_s}")
+        raise ConfigError(f"d_s: expected a distance >= 0 metres, got {d_s}")
     if not 0.0 <= speed_scale <= 1.0:
-        raise ValueError(f"speed_scale: expected a value in [0, 1], got {speed_scale}")
+        raise ConfigError(f"speed_scale: expected a value in [0, 1], got {speed_scale}")
     e_theta = float(np.arctan2(g[1], g[0]))
     e_d = float(np.hypot(g[0], g[1])) - d_s
     fwd = config.g3 * e_d * speed_scale

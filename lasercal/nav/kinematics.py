@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lasercal.errors import ConfigError
+
 __all__ = ["DriveSpec", "body_velocity", "dead_reckon", "integrate_pose"]
 
 
@@ -39,7 +41,7 @@ class DriveSpec:
         for name in ("wheel_radius_m", "half_axle_m", "max_wheel_speed_rad_s"):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"DriveSpec.{name}: expected a positive number, got {value}")
+                raise ConfigError(f"DriveSpec.{name}: expected a positive number, got {value}")
 
 
 def body_velocity(
@@ -120,9 +122,9 @@ def integrate_pose(
     """
     p = np.asarray(pose, dtype=np.float64).ravel()
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ValueError(f"pose: expected (x, y, theta) finite, got {pose}")
+        raise ConfigError(f"pose: expected (x, y, theta) finite, got {pose}")
     if not dt >= 0:
-        raise ValueError(f"dt: expected >= 0 seconds, got {dt}")
+        raise ConfigError(f"dt: expected >= 0 seconds, got {dt}")
     v, w = (float(a) for a in body_velocity(omega_l, omega_r, drive=drive))
     x, y, th = p
     dth = w * dt
@@ -174,7 +176,7 @@ def dead_reckon(
     """
     w = np.asarray(wheel_speeds, dtype=np.float64)
     if w.ndim != 2 or w.shape[1] != 2:
-        raise ValueError(f"wheel_speeds: expected shape (N, 2), got {w.shape}")
+        raise ConfigError(f"wheel_speeds: expected shape (N, 2), got {w.shape}")
     steps = np.broadcast_to(np.asarray(dt, dtype=np.float64), (w.shape[0],))
     out = np.empty((w.shape[0] + 1, 3))
     out[0] = np.asarray(start, dtype=np.float64)

@@ -80,6 +80,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
+from lasercal.errors import ConfigError
 from lasercal.nav.control import (
     ControlConfig,
     WheelCommand,
@@ -239,13 +240,13 @@ class PolicyConfig:
     def __post_init__(self) -> None:
         for name in ("robot_width_m", "safe_distance_m", "cruise_wheel_speed_rad_s"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"PolicyConfig.{name}: expected > 0, got {getattr(self, name)}")
+                raise ConfigError(f"PolicyConfig.{name}: expected > 0, got {getattr(self, name)}")
         if not 0.0 <= self.blind_speed_scale <= 1.0:
-            raise ValueError("PolicyConfig.blind_speed_scale: expected a value in [0, 1]")
+            raise ConfigError("PolicyConfig.blind_speed_scale: expected a value in [0, 1]")
         if self.d_s < 0 or self.clear_hold_m < 0:
-            raise ValueError("PolicyConfig: d_s and clear_hold_m must be >= 0")
+            raise ConfigError("PolicyConfig: d_s and clear_hold_m must be >= 0")
         if not (0 < self.heading_step_rad <= np.pi / 4 and self.detour_lookahead_m > 0):
-            raise ValueError("PolicyConfig: heading_step_rad must be in (0, pi/4] and "
+            raise ConfigError("PolicyConfig: heading_step_rad must be in (0, pi/4] and "
                              "detour_lookahead_m > 0")
 
 
@@ -480,7 +481,7 @@ def decide(
     """
     pose = np.asarray(odom_pose, dtype=np.float64).ravel()
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-        raise ValueError(f"odom_pose: expected (x, y, theta) finite, got {odom_pose}")
+        raise ConfigError(f"odom_pose: expected (x, y, theta) finite, got {odom_pose}")
     if state.heading_odom is None:
         state = replace(state, heading_odom=float(pose[2]))
     state = _remember_target(state, target_robot, pose)
@@ -766,7 +767,7 @@ def _remember_target(
         return state
     t = np.asarray(target_robot, dtype=np.float64).ravel()
     if t.shape != (2,) or not np.all(np.isfinite(t)):
-        raise ValueError(f"target_robot: expected (x, y) finite or None, got {target_robot}")
+        raise ConfigError(f"target_robot: expected (x, y) finite or None, got {target_robot}")
     c, s = np.cos(pose[2]), np.sin(pose[2])
     xy = (float(pose[0] + c * t[0] - s * t[1]), float(pose[1] + s * t[0] + c * t[1]))
     return replace(state, target_odom=xy)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from lasercal.errors import ConfigError
 from lasercal.nav.control import ControlConfig, WheelCommand
 from lasercal.nav.kinematics import DriveSpec, integrate_pose
 from lasercal.nav.policy import NavDecision, PolicyConfig, PolicyState, decide, wheel_command
@@ -119,7 +120,7 @@ def replay_sequence(
     from lasercal.sensing.triangulate import Triangulator
 
     if not fps > 0:
-        raise ValueError(f"fps: expected a positive frame rate, got {fps}")
+        raise ConfigError(f"fps: expected a positive frame rate, got {fps}")
     policy = PolicyConfig() if policy is None else policy
     control = ControlConfig() if control is None else control
     drive = DriveSpec() if drive is None else drive

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lasercal.camera import Camera
-from lasercal.errors import InputImageError
+from lasercal.errors import ConfigError, InputImageError
 from lasercal.frames import Mount
 
 __all__ = ["TargetConfig", "TargetDetection", "detect_target"]
@@ -63,12 +63,12 @@ class TargetConfig:
     def __post_init__(self) -> None:
         lo, hi = self.hue_range
         if not (0 <= lo <= 179 and 0 <= hi <= 179):
-            raise ValueError(f"TargetConfig.hue_range: expected two values in 0..179, got "
+            raise ConfigError(f"TargetConfig.hue_range: expected two values in 0..179, got "
                              f"{self.hue_range}")
         if not (0 <= self.sat_min <= 255 and 0 <= self.val_min <= 255):
-            raise ValueError("TargetConfig.sat_min/val_min: expected values in 0..255")
+            raise ConfigError("TargetConfig.sat_min/val_min: expected values in 0..255")
         if self.min_area_px < 1 or self.post_radius_m < 0 or self.bridge_px < 0:
-            raise ValueError("TargetConfig: min_area_px must be >= 1, post_radius_m and "
+            raise ConfigError("TargetConfig: min_area_px must be >= 1, post_radius_m and "
                              "bridge_px >= 0")
 
 

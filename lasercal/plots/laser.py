@@ -6,9 +6,8 @@ Each function takes a matplotlib ``Axes`` and a result of :mod:`lasercal.calib.l
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 

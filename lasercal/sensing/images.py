@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import InputImageError, LasercalWarning
+from lasercal.errors import ConfigError, InputImageError, LasercalWarning
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -234,7 +234,7 @@ def iter_images(
         ``on_error="raise"``.
     """
     if on_error not in ("warn", "raise"):
-        raise ValueError(f"on_error: expected 'warn' or 'raise', got {on_error!r}")
+        raise ConfigError(f"on_error: expected 'warn' or 'raise', got {on_error!r}")
     for path in expand_inputs(inputs):
         if path.suffix.lower() in VIDEO_SUFFIXES:
             yield from _iter_video(path, on_error)
@@ -249,9 +249,10 @@ def iter_images(
 
 def _convention(on: str | None, off: str | None) -> tuple[str, str]:
     if on is None or off is None:
-        raise ValueError("on, off: give both suffixes (for example on='_on', off='_off')")
+        raise ConfigError("on, off: give both suffixes (for example on='_on', off='_off')")
     if not on or not off or on == off:
-        raise ValueError(f"on, off: expected two different non-empty suffixes, got {on!r}, {off!r}")
+        raise ConfigError(f"on, off: expected two different non-empty suffixes, got {on!r}, "
+                          f"{off!r}")
     return on, off
 
 
@@ -334,7 +335,7 @@ def pair_twins(
             if p.stem.endswith(suffix):
                 key = (p.parent, p.stem[: len(p.stem) - len(suffix)])
                 if key in table:
-                    raise ValueError(f"paths: {table[key]} and {p} are both {suffix!r} frames of "
+                    raise ConfigError(f"paths: {table[key]} and {p} are both {suffix!r} frames of "
                                      f"{key[1]!r}; keep one")
                 table[key] = p
                 break

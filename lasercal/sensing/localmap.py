@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lasercal.errors import ConfigError
 from lasercal.rig import Rig
 from lasercal.sensing.triangulate import Triangulated, _require_laser
 
@@ -71,9 +72,9 @@ class LocalMapConfig:
     def __post_init__(self) -> None:
         for name in ("floor_tol_m", "max_range_m", "jump_abs_m", "max_gap_m"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"LocalMapConfig.{name}: expected > 0, got {getattr(self, name)}")
+                raise ConfigError(f"LocalMapConfig.{name}: expected > 0, got {getattr(self, name)}")
         if self.jump_rel < 0 or self.jump_sigmas < 0 or self.min_points < 1 or self.edge_px < 0:
-            raise ValueError(
+            raise ConfigError(
                 "LocalMapConfig: want jump_rel, jump_sigmas, edge_px >= 0 and min_points >= 1")
 
 
@@ -280,7 +281,8 @@ class LocalMapper:
         """Local map of one frame; see :func:`frame_map`."""
         uv_arr = tri.uv if uv is None else np.asarray(uv, dtype=np.float64)
         if uv_arr.shape != (len(tri), 2):
-            raise ValueError(f"uv: expected shape ({len(tri)}, 2) to match tri, got {uv_arr.shape}")
+            raise ConfigError(f"uv: expected shape ({len(tri)}, 2) to match tri, got "
+                              f"{uv_arr.shape}")
         cfg = self.config
         ok = tri.valid
         if ok.all():

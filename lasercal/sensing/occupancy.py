@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lasercal.errors import ConfigError
 from lasercal.io.atomic import atomic_write_bytes, atomic_write_text
 
 __all__ = ["FREE", "OCCUPIED", "UNKNOWN", "OccupancyConfig", "OccupancyGrid", "occupancy_grid",
@@ -53,7 +54,7 @@ class OccupancyConfig:
 
     def __post_init__(self) -> None:
         if not (self.resolution_m > 0 and self.margin_m >= 0 and 0 < self.occupied_ratio <= 1):
-            raise ValueError("OccupancyConfig: want resolution_m > 0, margin_m >= 0 and "
+            raise ConfigError("OccupancyConfig: want resolution_m > 0, margin_m >= 0 and "
                              f"0 < occupied_ratio <= 1, got {self}")
 
 
@@ -151,16 +152,16 @@ def occupancy_grid(origins: ArrayLike, ends: ArrayLike, occupied: ArrayLike, *,
     e = np.atleast_2d(np.asarray(ends, dtype=np.float64))
     occ = np.asarray(occupied, dtype=bool).ravel()
     if o.shape != e.shape or o.shape[1:] != (2,) or occ.shape != (len(e),):
-        raise ValueError(f"origins {o.shape}, ends {e.shape}, occupied {occ.shape}: "
+        raise ConfigError(f"origins {o.shape}, ends {e.shape}, occupied {occ.shape}: "
                          "want (N, 2), (N, 2) and (N,)")
     if not (np.all(np.isfinite(o)) and np.all(np.isfinite(e))):
-        raise ValueError("ends: expected finite points; leave out columns without a return")
+        raise ConfigError("ends: expected finite points; leave out columns without a return")
     res = cfg.resolution_m
     allp = np.vstack([o, e]) if len(e) else np.zeros((1, 2))
     lo = np.floor((allp.min(axis=0) - cfg.margin_m) / res) * res
     shape_xy = np.ceil((allp.max(axis=0) + cfg.margin_m - lo) / res).astype(int) + 1
     if np.any(shape_xy > cfg.max_cells):
-        raise ValueError(f"occupancy grid of {shape_xy[0]}x{shape_xy[1]} cells exceeds "
+        raise ConfigError(f"occupancy grid of {shape_xy[0]}x{shape_xy[1]} cells exceeds "
                          f"max_cells={cfg.max_cells}: check the poses' units or raise resolution_m")
     w, h = int(shape_xy[0]), int(shape_xy[1])
     # free: stop one cell short of a hit (its own cell stays a hit), run to the end of floor rays

@@ -27,13 +27,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.io.atomic import atomic_path, atomic_write_text
-from lasercal.errors import InputImageError, LasercalError, LasercalWarning
+from lasercal.errors import ConfigError, InputImageError, LasercalError, LasercalWarning
 from lasercal.frames import T_world_robot
-from lasercal.sensing.localmap import FrameMap, LocalMapConfig, LocalMapper, Obstacle
-from lasercal.sensing.occupancy import OccupancyConfig, OccupancyGrid, occupancy_grid
+from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.io.poses import Poses
 from lasercal.rig import Rig
+from lasercal.sensing.localmap import FrameMap, LocalMapConfig, LocalMapper, Obstacle
+from lasercal.sensing.occupancy import OccupancyConfig, OccupancyGrid, occupancy_grid
 from lasercal.sensing.triangulate import Triangulated, Triangulator, _require_laser, plane_region
 
 __all__ = ["FrameInput", "FramePipeline", "FrameRecord", "ReconstructConfig", "Reconstruction",
@@ -71,7 +71,7 @@ class ReconstructConfig:
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
-            raise ValueError(f"preset: expected one of {', '.join(PRESETS)}, got {self.preset!r}")
+            raise ConfigError(f"preset: expected one of {', '.join(PRESETS)}, got {self.preset!r}")
 
 
 @dataclass(frozen=True, eq=False)

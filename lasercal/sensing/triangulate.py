@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lasercal.errors import LasercalError
+from lasercal.errors import ConfigError, LasercalError
 from lasercal.rig import Rig
 
 __all__ = ["Triangulated", "Triangulator", "plane_region", "triangulate"]
@@ -87,7 +87,7 @@ def _as_uv(uv: ArrayLike) -> NDArray[np.float64]:
     if arr.ndim == 1 and arr.size == 0:
         arr = arr.reshape(0, 2)
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"uv: expected shape (N, 2) pixels, got {np.shape(uv)}")
+        raise ConfigError(f"uv: expected shape (N, 2) pixels, got {np.shape(uv)}")
     return arr
 
 
@@ -98,7 +98,7 @@ def _as_sigma(sigma_px: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
     if s.ndim == 0:
         s = np.full(n, float(s))
     if s.shape != (n,):
-        raise ValueError(f"sigma_px: expected a scalar or shape ({n},), got {s.shape}")
+        raise ConfigError(f"sigma_px: expected a scalar or shape ({n},), got {s.shape}")
     return s
 
 
@@ -238,7 +238,7 @@ class Triangulator:
     ) -> Triangulated:
         """Triangulate stripe centres; see :func:`triangulate` for the parameters."""
         if orientation not in _ORIENTATIONS:
-            raise ValueError(f"orientation: expected one of {_ORIENTATIONS}, got {orientation!r}")
+            raise ConfigError(f"orientation: expected one of {_ORIENTATIONS}, got {orientation!r}")
         uv = _as_uv(uv)
         sigma = _as_sigma(sigma_px, uv.shape[0])
         axis = 1 if orientation == "horizontal" else 0
@@ -408,7 +408,7 @@ def triangulate(
     """
     _require_laser(rig)
     if orientation not in _ORIENTATIONS:
-        raise ValueError(f"orientation: expected one of {_ORIENTATIONS}, got {orientation!r}")
+        raise ConfigError(f"orientation: expected one of {_ORIENTATIONS}, got {orientation!r}")
     uv = _as_uv(uv)
     sigma = _as_sigma(sigma_px, uv.shape[0])
     engine = Triangulator(rig, tabulate=False)

@@ -23,14 +23,14 @@ import yaml
 from numpy.typing import NDArray
 
 from lasercal import __version__
-from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.camera import Camera
-from lasercal.errors import WorldFileError
+from lasercal.errors import ConfigError, WorldFileError
 from lasercal.frames import Mount, T_world_robot
+from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.laser_plane import LaserPlane
+from lasercal.scene import Checkerboard, World
 from lasercal.sim.render import RenderedView, Renderer
 from lasercal.sim.render.config import DEFAULT_RENDER, LaserSpec, RenderConfig
-from lasercal.scene import Checkerboard, World
 
 __all__ = [
     "DatasetSpec",
@@ -119,7 +119,7 @@ def random_board_poses(
         if np.all(inside):
             poses.append(T)
     if len(poses) < n_poses:
-        raise ValueError(f"random_board_poses: only {len(poses)} of {n_poses} poses fit in the "
+        raise ConfigError(f"random_board_poses: only {len(poses)} of {n_poses} poses fit in the "
                          "image; use a smaller board or larger distance_m")
     return poses
 

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lasercal.camera import Camera
+from lasercal.errors import ConfigError
 from lasercal.frames import Mount, T_world_robot, apply_transform
 from lasercal.laser_plane import LaserPlane
 from lasercal.nav.control import ControlConfig, WheelCommand
@@ -35,9 +36,9 @@ from lasercal.nav.kinematics import DriveSpec, integrate_pose
 from lasercal.nav.policy import Decision, PolicyConfig, PolicyState, decide, wheel_command
 from lasercal.nav.reference import DWAConfig, dwa_command, remember_points
 from lasercal.nav.target import TargetConfig, detect_target
-from lasercal.sim.render import cast_rays
 from lasercal.rig import Rig
 from lasercal.scene import Box, Cylinder, RobotSpec, Target, Wall, World
+from lasercal.sim.render import cast_rays
 
 __all__ = [
     "SimConfig",
@@ -113,15 +114,16 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         if self.planner not in ("table1", "dwa"):
-            raise ValueError(f"SimConfig.planner: expected 'table1' or 'dwa', got {self.planner!r}")
+            raise ConfigError(f"SimConfig.planner: expected 'table1' or 'dwa', got "
+                              f"{self.planner!r}")
         if self.sensor not in ("pipeline", "truth"):
-            raise ValueError(f"SimConfig.sensor: expected 'pipeline' or 'truth', got "
+            raise ConfigError(f"SimConfig.sensor: expected 'pipeline' or 'truth', got "
                              f"{self.sensor!r}")
         if not (self.rate_hz > 0 and self.time_limit_s > 0 and 0 < self.frame_scale <= 4):
-            raise ValueError("SimConfig: rate_hz and time_limit_s must be > 0, frame_scale in "
+            raise ConfigError("SimConfig: rate_hz and time_limit_s must be > 0, frame_scale in "
                              "(0, 4]")
         if self.wheel_slip < 0 or self.keep_frames < 0:
-            raise ValueError("SimConfig: wheel_slip and keep_frames must be >= 0")
+            raise ConfigError("SimConfig: wheel_slip and keep_frames must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -474,12 +476,12 @@ def _check_world(world: World, rig: Rig) -> None:
     if not isinstance(world, World):
         raise TypeError(f"world: expected a lasercal.scene.World, got {type(world).__name__}")
     if rig.laser is None:
-        raise ValueError("rig: has no laser plane; simulate needs a calibrated laser "
+        raise ConfigError("rig: has no laser plane; simulate needs a calibrated laser "
                          "(run lasercal calibrate --stripes, or use sim.default_sim_rig())")
     start = world.robot.start
     hit = robot_collides(world, start[:2], world.robot.footprint_radius_m)
     if hit is not None:
-        raise ValueError(f"world: the robot's start {start[:2]} overlaps {hit}; move one of them")
+        raise ConfigError(f"world: the robot's start {start[:2]} overlaps {hit}; move one of them")
 
 
 def simulate(world: World, rig: Rig | None = None, *, config: SimConfig = SimConfig()) -> SimResult:

@@ -61,15 +61,15 @@ documented defaults RMS(error / sigma_px) is 0.9-1.2 (``benchmarks/bench_stripe.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
 from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import InputImageError
+from lasercal.errors import ConfigError, InputImageError
 
 __all__ = [
     "StripeConfig",
@@ -175,20 +175,20 @@ class StripeConfig:
         _choice("orientation", self.orientation, ("auto", "horizontal", "vertical"))
         for name in ("smooth_px", "max_half_width_px", "noise_step", "exclusion_px"):
             if int(getattr(self, name)) < 1:
-                raise ValueError(f"StripeConfig.{name}: expected an integer >= 1, "
+                raise ConfigError(f"StripeConfig.{name}: expected an integer >= 1, "
                                  f"got {getattr(self, name)}")
         if int(self.smooth_px) % 2 == 0:
-            raise ValueError(f"StripeConfig.smooth_px: expected an odd length, "
+            raise ConfigError(f"StripeConfig.smooth_px: expected an odd length, "
                              f"got {self.smooth_px}")
         if not 0.0 < self.level < 1.0:
-            raise ValueError(f"StripeConfig.level: expected 0 < level < 1, got {self.level}")
+            raise ConfigError(f"StripeConfig.level: expected 0 < level < 1, got {self.level}")
         for name in ("min_peak", "min_snr", "ambiguity", "sigma_floor_px", "profile_lag",
                      "hough_snap_px"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
-                raise ValueError(f"StripeConfig.{name}: expected a finite value >= 0, got {value}")
+                raise ConfigError(f"StripeConfig.{name}: expected a finite value >= 0, got {value}")
         if not (np.isfinite(self.steger_sigma_px) and 0.5 <= self.steger_sigma_px <= 20):
-            raise ValueError("StripeConfig.steger_sigma_px: expected 0.5 to 20 pixels, got "
+            raise ConfigError("StripeConfig.steger_sigma_px: expected 0.5 to 20 pixels, got "
                              f"{self.steger_sigma_px}")
 
     @staticmethod
@@ -224,13 +224,13 @@ class StripeConfig:
             return StripeConfig(method="paper")
         if name == "steger":
             return StripeConfig(method="steger")
-        raise ValueError(f"StripeConfig.preset: unknown name {name!r}; "
+        raise ConfigError(f"StripeConfig.preset: unknown name {name!r}; "
                          "expected 'default', 'fast', 'paper' or 'steger'")
 
 
 def _choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
-        raise ValueError(f"StripeConfig.{name}: expected one of {allowed}, got {value!r}")
+        raise ConfigError(f"StripeConfig.{name}: expected one of {allowed}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -1009,11 +1009,11 @@ def _check_region(region: object, shape: tuple[int, ...]) -> tuple[int, int, int
     try:
         v0, v1, u0, u1 = (int(x) for x in region)  # type: ignore[union-attr]
     except (TypeError, ValueError):
-        raise ValueError(f"region: expected (v0, v1, u0, u1) integers, got {region!r}") from None
+        raise ConfigError(f"region: expected (v0, v1, u0, u1) integers, got {region!r}") from None
     height, width = shape[:2]
     if not (0 <= v0 and v1 <= height and 0 <= u0 and u1 <= width
             and v1 - v0 >= 3 and u1 - u0 >= 3):
-        raise ValueError(f"region: {region!r} is not a rectangle of at least 3 x 3 pixels "
+        raise ConfigError(f"region: {region!r} is not a rectangle of at least 3 x 3 pixels "
                          f"inside the {height} x {width} image")
     return v0, v1, u0, u1
 

@@ -22,8 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lasercal.camera import Camera
-from lasercal.sim.render.config import DEFAULT_RENDER, LaserSpec, RenderConfig
+from lasercal.errors import ConfigError
 from lasercal.scene import Checkerboard, World
+from lasercal.sim.render.config import DEFAULT_RENDER, LaserSpec, RenderConfig
 
 __all__ = [
     "RenderedView",
@@ -331,7 +332,7 @@ class _Wall:
         e = np.array([end[0] - start[0], end[1] - start[1], 0.0])
         self.length = float(np.linalg.norm(e))
         if self.length <= 0:
-            raise ValueError(f"{name}: start and end coincide")
+            raise ConfigError(f"{name}: start and end coincide")
         self.u = e / self.length
         self.n = np.array([-self.u[1], self.u[0], 0.0])
 
@@ -1336,9 +1337,9 @@ def _sensor(amb: NDArray, las: NDArray, cfg: RenderConfig, rng_speckle: np.rando
 def _as_transform(T: NDArray, name: str) -> NDArray[np.float64]:
     a = np.asarray(T, dtype=np.float64)
     if a.shape != (4, 4) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: expected a finite 4x4 transform, got shape {a.shape}")
+        raise ConfigError(f"{name}: expected a finite 4x4 transform, got shape {a.shape}")
     if not np.allclose(a[:3, :3] @ a[:3, :3].T, np.eye(3), atol=1e-6):
-        raise ValueError(f"{name}: the rotation part is not orthonormal")
+        raise ConfigError(f"{name}: the rotation part is not orthonormal")
     return a
 
 

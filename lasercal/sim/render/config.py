@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lasercal.camera import Camera
+from lasercal.errors import ConfigError
 from lasercal.frames import Mount
 from lasercal.laser_plane import LaserPlane
 
@@ -116,21 +117,21 @@ class RenderConfig:
 
     def __post_init__(self) -> None:
         if self.mode not in ("quality", "fast"):
-            raise ValueError(f"RenderConfig.mode: expected 'quality' or 'fast', got {self.mode!r}")
+            raise ConfigError(f"RenderConfig.mode: expected 'quality' or 'fast', got {self.mode!r}")
         if int(self.supersample) < 1 or int(self.edge_supersample) < 1:
-            raise ValueError("RenderConfig.supersample, edge_supersample: expected >= 1, got "
+            raise ConfigError("RenderConfig.supersample, edge_supersample: expected >= 1, got "
                              f"{self.supersample}, {self.edge_supersample}")
         if not 0.0 <= self.speckle_contrast <= 1.0:
-            raise ValueError(
+            raise ConfigError(
                 f"RenderConfig.speckle_contrast: expected 0..1, got {self.speckle_contrast}")
         for name in ("ambient", "light", "background", "blur_sigma_px", "read_noise",
                      "speckle_grain_px", "lit_threshold"):
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
-                raise ValueError(f"RenderConfig.{name}: expected a finite value >= 0")
+                raise ConfigError(f"RenderConfig.{name}: expected a finite value >= 0")
         if self.ripple_period <= 0 or not np.isfinite(self.ripple_px):
-            raise ValueError("RenderConfig.ripple_period must be positive, ripple_px finite")
+            raise ConfigError("RenderConfig.ripple_period must be positive, ripple_px finite")
         if self.gamma <= 0 or self.full_well_e <= 0 or self.band_sigmas <= 0:
-            raise ValueError("RenderConfig: gamma, full_well_e and band_sigmas must be positive")
+            raise ConfigError("RenderConfig: gamma, full_well_e and band_sigmas must be positive")
 
     def fast(self) -> RenderConfig:
         """The same look in fast mode (no super-sampling, float32, cached rays).
@@ -173,7 +174,7 @@ def _unit(v: ArrayLike, name: str) -> NDArray[np.float64]:
     a = np.asarray(v, dtype=np.float64).ravel()
     norm = float(np.linalg.norm(a)) if a.shape == (3,) else 0.0
     if a.shape != (3,) or not np.isfinite(norm) or norm < 1e-12:
-        raise ValueError(f"LaserSpec.{name}: expected a finite non-zero 3-vector, got {v}")
+        raise ConfigError(f"LaserSpec.{name}: expected a finite non-zero 3-vector, got {v}")
     return a / norm
 
 
@@ -222,24 +223,24 @@ class LaserSpec:
         n, k = self.plane.n, self.plane.k
         if self.origin_cam is None:
             if abs(n[1]) < 1e-9:
-                raise ValueError("LaserSpec.origin_cam: the sheet contains the camera y axis; "
+                raise ConfigError("LaserSpec.origin_cam: the sheet contains the camera y axis; "
                                  "give the emitter position explicitly")
             origin = np.array([0.0, k / n[1], 0.0])
         else:
             origin = np.asarray(self.origin_cam, dtype=np.float64).ravel()
             if origin.shape != (3,) or not np.all(np.isfinite(origin)):
-                raise ValueError(f"LaserSpec.origin_cam: expected a finite 3-vector, got {origin}")
+                raise ConfigError(f"LaserSpec.origin_cam: expected a finite 3-vector, got {origin}")
             origin = origin - (origin @ n - k) * n
         d = _unit([0.0, 0.0, 1.0] if self.direction_cam is None else self.direction_cam,
                   "direction_cam")
         d = d - (d @ n) * n
         if np.linalg.norm(d) < 1e-6:
-            raise ValueError("LaserSpec.direction_cam: lies along the sheet's normal")
+            raise ConfigError("LaserSpec.direction_cam: lies along the sheet's normal")
         d = d / np.linalg.norm(d)
         if not 0 < self.fan_deg < 360:
-            raise ValueError(f"LaserSpec.fan_deg: expected 0..360, got {self.fan_deg}")
+            raise ConfigError(f"LaserSpec.fan_deg: expected 0..360, got {self.fan_deg}")
         if self.thickness_m <= 0 or self.divergence_rad < 0 or self.power < 0:
-            raise ValueError("LaserSpec: thickness_m must be > 0, divergence_rad and power >= 0")
+            raise ConfigError("LaserSpec: thickness_m must be > 0, divergence_rad and power >= 0")
         for a in (origin, d):
             a.setflags(write=False)
         object.__setattr__(self, "origin_cam", origin)
