@@ -41,7 +41,7 @@ from lasercal.camera import Camera  # noqa: E402
 from lasercal.frames import Mount, T_world_robot  # noqa: E402
 from lasercal.laser_plane import LaserPlane  # noqa: E402
 from lasercal.sensing.localmap import frame_map  # noqa: E402
-from lasercal.sensing.reconstruct import FramePipeline  # noqa: E402
+from lasercal.sensing.pipeline import FramePipeline  # noqa: E402
 from lasercal.sim.render import Renderer  # noqa: E402
 from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser  # noqa: E402
 from lasercal.rig import Rig  # noqa: E402

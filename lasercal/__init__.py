@@ -62,7 +62,7 @@ _EXPORTS: dict[str, str] = {
     "Triangulator": "sensing.triangulate",
     "LocalMapper": "sensing.localmap",
     "FrameMap": "sensing.localmap",
-    "FramePipeline": "sensing.reconstruct",
+    "FramePipeline": "sensing.pipeline",
     "reconstruct": "sensing.reconstruct",
     "occupancy_grid": "sensing.occupancy",
     # navigation

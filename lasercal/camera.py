@@ -220,6 +220,7 @@ class Camera:
         xy = target.copy()
         for _ in range(iterations):
             f, J = _distort(xy, self.dist, jacobian=True)
+            assert J is not None, "jacobian=True returns the Jacobian"
             r = target - f
             det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
             dx = (J[:, 1, 1] * r[:, 0] - J[:, 0, 1] * r[:, 1]) / det

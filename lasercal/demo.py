@@ -72,7 +72,7 @@ def bundled_data() -> Path:
 
 
 def match_depth_errors(p_cam: NDArray[np.float64], uv: NDArray[np.float64],
-                       frame: NDArray[np.int_], truth: dict[str, Any]
+                       frame: NDArray[np.integer], truth: dict[str, Any]
                        ) -> NDArray[np.float64]:
     """Relative depth error of reconstructed points against the renderer's stripe truth.
 

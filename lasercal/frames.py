@@ -8,11 +8,10 @@ the floor between the wheels) and world W (z up, ``theta`` counter-clockwise fro
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from lasercal._typing import FloatLike
 
 __all__ = ["Mount", "T_from_rvec_tvec", "T_world_robot", "apply_transform", "invert_transform",
            "robot_to_world_xy", "rotation_z", "world_to_robot_xy", "wrap_angle"]
@@ -183,7 +182,11 @@ def rotation_z(psi: float) -> NDArray[np.float64]:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def wrap_angle(angle: FloatLike) -> FloatLike:
+@overload
+def wrap_angle(angle: float) -> float: ...
+@overload
+def wrap_angle(angle: NDArray[np.float64]) -> NDArray[np.float64]: ...
+def wrap_angle(angle: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
     """Wrap angles to [-pi, pi] (the angle of the unit complex number ``exp(i angle)``).
 
     Parameters

@@ -47,7 +47,8 @@ class Checkerboard:
     def corners_board(self) -> NDArray[np.float64]:
         """Inner corners in frame B, OpenCV's order (row by row, x fastest), metres."""
         i, j = np.meshgrid(np.arange(self.cols), np.arange(self.rows))
-        return np.column_stack([i.ravel(), j.ravel(), np.zeros(i.size)]) * self.square_m
+        xyz = np.column_stack([i.ravel(), j.ravel(), np.zeros(i.size)]) * self.square_m
+        return np.asarray(xyz, dtype=np.float64)
 
     def extent_board(self) -> tuple[float, float, float, float]:
         """``(x_min, x_max, y_min, y_max)`` of the board including its margin, frame B, metres."""

@@ -1,21 +1,30 @@
-"""What every command shares: one-line errors, progress bars, JSON output, quiet mode."""
+"""What every command shares: one-line errors, progress bars, JSON output, quiet mode.
+
+The error convention lives here, in :func:`handle_errors`, which ``cli/main.py`` wraps around
+every command: a lasercal error or an OS error becomes one line on stderr and exit code 2;
+anything else is a bug and keeps its traceback.
+"""
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from typing import Any, NoReturn, TypeVar
+from typing import Any, NoReturn, ParamSpec, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-__all__ = ["console", "die", "emit_json", "err_console", "progress", "report_warnings"]
+__all__ = ["console", "die", "emit_json", "err_console", "handle_errors", "progress",
+           "report_warnings"]
 
 T = TypeVar("T")
+P = ParamSpec("P")
 
 console = Console()
 err_console = Console(stderr=True)
@@ -31,9 +40,48 @@ def die(err: BaseException | str, code: int = 2) -> NoReturn:
     code : int
         Exit code.
     """
-    text = " ".join(str(err).split())
+    text = escape(" ".join(str(err).split()))  # file names may contain [markup]
     err_console.print(f"[bold red]error:[/] {text}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
+
+
+def handle_errors(command: Callable[P, None]) -> Callable[P, None]:
+    """Wrap a command so that the errors a user can cause end it with one line and exit 2.
+
+    ``LasercalError`` (bad input, bad arguments, degenerate data) and ``OSError`` (missing,
+    unreadable or unwritable files) are the user's to fix; Ctrl-C exits 130. Any other exception
+    is a bug in lasercal and propagates with its traceback.
+
+    Parameters
+    ----------
+    command : callable
+        A typer command function.
+
+    Returns
+    -------
+    callable
+        The same command, with the same signature (typer reads it through ``__wrapped__``).
+    """
+    from lasercal.errors import LasercalError
+
+    @functools.wraps(command)
+    def run(*args: P.args, **kwargs: P.kwargs) -> None:
+        try:
+            command(*args, **kwargs)
+        except LasercalError as err:
+            die(err)
+        except OSError as err:
+            die(_os_error_text(err))
+        except KeyboardInterrupt:
+            die("interrupted", code=130)
+
+    return run
+
+
+def _os_error_text(err: OSError) -> str:
+    if err.filename is not None and err.strerror:
+        return f"{err.filename}: {err.strerror}"
+    return str(err)
 
 
 def emit_json(obj: Any) -> None:
@@ -109,5 +157,5 @@ def report_warnings(*, quiet: bool) -> Iterator[list[str]]:
                 text = " ".join(str(w.message).split())
                 messages.append(text)
                 if not quiet:
-                    err_console.print(f"[yellow]warning:[/] {text}", highlight=False,
+                    err_console.print(f"[yellow]warning:[/] {escape(text)}", highlight=False,
                                       soft_wrap=True)

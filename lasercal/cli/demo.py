@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from lasercal.cli._common import console, die, emit_json, progress, report_warnings
+from lasercal.cli._common import console, emit_json, progress, report_warnings
 
 __all__ = ["demo"]
 
@@ -30,18 +30,14 @@ def demo(
     Example: lasercal demo demo_out
     """
     from lasercal.demo import run_demo
-    from lasercal.errors import LasercalError
 
     quiet = quiet or json_out
 
     def bar(items, *, total, label):  # the library asks for progress(items, total=, label=)
         return progress(items, total=total, label=label, quiet=quiet)
 
-    try:
-        with report_warnings(quiet=quiet) as warned:
-            result = run_demo(data, out, progress=bar)
-    except (LasercalError, OSError) as err:
-        die(err)
+    with report_warnings(quiet=quiet) as warned:
+        result = run_demo(data, out, progress=bar)
     if json_out:
         emit_json({**result.summary, "warnings": warned,
                    "files": {k: str(v) for k, v in result.files.items()}})

@@ -7,6 +7,7 @@ from typing import Annotated
 import typer
 
 from lasercal import __version__
+from lasercal.cli._common import handle_errors
 from lasercal.cli.calibrate import calibrate
 from lasercal.cli.demo import demo
 from lasercal.cli.navigate import navigate
@@ -40,7 +41,7 @@ def _root(
 
 
 for _command in (demo, calibrate, reconstruct, navigate, simulate, render):
-    app.command()(_command)
+    app.command()(handle_errors(_command))
 
 
 def main() -> None:

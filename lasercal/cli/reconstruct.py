@@ -3,9 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
+
+from lasercal.cli._options import (
+    CropOption,
+    JsonOption,
+    OrientationOption,
+    PresetOption,
+    QuietOption,
+    TwinOffOption,
+    TwinOnOption,
+)
 
 __all__ = ["reconstruct"]
 
@@ -19,49 +29,35 @@ def reconstruct(
     poses: Annotated[Path | None, typer.Option(
         exists=True, dir_okay=False, help="Robot poses, CSV frame,t,x,y,theta (frame = input "
         "order). Without: every frame at the identity pose (a static sensor).")] = None,
-    preset: Annotated[str, typer.Option(help="Stripe detector: default, fast, paper or steger.")
-    ] = "default",
-    crop: Annotated[bool, typer.Option(
-        "--crop/--no-crop", help="Search only the image rows the rig's laser sheet can reach "
-        "(below its vanishing line), or the whole frame.")] = True,
-    twin_on: Annotated[str | None, typer.Option(
-        help="Stem suffix of laser-on frames, e.g. _on (with --twin-off: subtract the laser-off "
-        "twin).")] = None,
-    twin_off: Annotated[str | None, typer.Option(help="Stem suffix of laser-off frames, e.g. _off.")
-    ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
-    ] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    preset: PresetOption = "default",
+    orientation: OrientationOption = None,
+    crop: CropOption = True,
+    twin_on: TwinOnOption = None,
+    twin_off: TwinOffOption = None,
+    quiet: QuietOption = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Reconstruct every frame and write points.ply, frames.jsonl, map.ply/.pcd, occupancy, plot.
 
     Example: lasercal reconstruct 'run/*.png' --calib rig.yaml -o recon/ --poses poses.csv
     """
-    from lasercal.cli._common import die, emit_json, progress, report_warnings
-    from lasercal.errors import LasercalError
+    from lasercal.cli._common import emit_json, progress, report_warnings
+    from lasercal.cli._options import twin_suffixes
     from lasercal.io import rigfile
     from lasercal.io.poses import read_poses
     from lasercal.sensing.reconstruct import ReconstructConfig, iter_frames, write_reconstruction
     from lasercal.sensing.reconstruct import reconstruct as run
 
     silent = quiet or json_out
-    if (twin_on is None) != (twin_off is None):
-        die("--twin-on and --twin-off: give both (for example --twin-on _on --twin-off _off)")
-    try:
-        config = ReconstructConfig(preset=preset, crop_to_plane=crop)
-        rig = rigfile.load_rig(calib)
-        if rig.laser is None:
-            raise LasercalError(f"{calib}: the rig has no laser plane (camera only); run "
-                                "lasercal calibrate --stripes ... to calibrate the laser first")
-        pose_table = None if poses is None else read_poses(poses)
-        twin = None if twin_on is None else (twin_on, twin_off)
-        with report_warnings(quiet=silent) as messages:
-            frames = progress(iter_frames(inputs, twin=twin), total=None, label="reconstruct",
-                              quiet=silent)
-            rec = run(frames, rig, poses=pose_table, config=config)
-            files = write_reconstruction(out, rec)
-    except (LasercalError, ValueError, OSError) as err:
-        die(err)
+    twin = twin_suffixes(twin_on, twin_off)
+    config = ReconstructConfig(preset=preset, orientation=orientation, crop_to_plane=crop)
+    rig = rigfile.load_laser_rig(calib)
+    pose_table = None if poses is None else read_poses(poses)
+    with report_warnings(quiet=silent) as messages:
+        frames = progress(iter_frames(inputs, twin=twin), total=None, label="reconstruct",
+                          quiet=silent)
+        rec = run(frames, rig, poses=pose_table, config=config)
+        files = write_reconstruction(out, rec)
     summary = rec.summary() | {"out": str(out), "files": [str(f) for f in files],
                                "warnings": messages}
     if json_out:
@@ -70,7 +66,7 @@ def reconstruct(
         _table(summary)
 
 
-def _table(summary: dict) -> None:
+def _table(summary: dict[str, Any]) -> None:
     from rich.table import Table
 
     from lasercal.cli._common import console

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
@@ -22,22 +23,16 @@ def render(
 
     Example: lasercal render calib_data/spec.yaml -o calib_data
     """
-    from lasercal.cli._common import console, die, emit_json, progress, report_warnings
-    from lasercal.errors import LasercalError
+    from lasercal.cli._common import console, emit_json, progress, report_warnings
     from lasercal.sim.datasets import load_dataset_spec, render_dataset
 
-    try:
-        parsed = load_dataset_spec(spec)
-        total = parsed.n_views + parsed.n_stripe_poses + parsed.n_frames
-        ticks = iter(progress(range(total), total=total, label="rendering", quiet=quiet or json))
-        with report_warnings(quiet=quiet) as warned:
-            summary = render_dataset(parsed, out, on_image=lambda: next(ticks, None))
-        for _ in ticks:  # close the progress bar
-            pass
-    except LasercalError as err:
-        die(err)
-    except OSError as err:
-        die(f"{out}: cannot write the data set ({err})")
+    parsed = load_dataset_spec(spec)
+    total = parsed.n_views + parsed.n_stripe_poses + parsed.n_frames
+    ticks = iter(progress(range(total), total=total, label="rendering", quiet=quiet or json))
+    with report_warnings(quiet=quiet) as warned:
+        summary = render_dataset(parsed, out, on_image=lambda: _advance(ticks))
+    for _ in ticks:  # close the progress bar
+        pass
     result = {"out": str(summary.out), "checkerboard_views": summary.n_views,
               "stripe_pairs": summary.n_stripe_pairs, "sequence_frames": summary.n_frames,
               "files": len(summary.files), "megabytes": round(summary.bytes_written / 1e6, 2),
@@ -48,3 +43,7 @@ def render(
         console.print(f"wrote {result['files']} files ({result['megabytes']} MB) to {out}: "
                       f"{summary.n_views} checkerboard views, {summary.n_stripe_pairs} laser "
                       f"off/on pairs, {summary.n_frames} sequence frames, truth in each folder")
+
+
+def _advance(ticks: Iterator[int]) -> None:
+    next(ticks, None)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, cast
 
 import typer
 
@@ -40,7 +40,7 @@ def simulate(
 
     Example: lasercal simulate paper_fig11 -o sim/ --frames
     """
-    from lasercal.cli._common import console, die, emit_json
+    from lasercal.cli._common import console, emit_json
     from lasercal.errors import LasercalError
     from lasercal.io import rigfile
     from lasercal.io.worldfile import load_world
@@ -51,22 +51,20 @@ def simulate(
     path = Path(world)
     if not path.exists() and world.removesuffix(".yaml") in bundled_worlds():
         path = world_path(world)
-    try:
-        if not path.is_file():
-            raise LasercalError(f"{world}: no such world file (bundled worlds: "
-                                f"{', '.join(bundled_worlds())})")
-        scene = load_world(path)
-        rig_file = calib if calib is not None else (
-            path.parent / scene.rig if scene.rig is not None else None)
-        rig = rigfile.load_rig(rig_file) if rig_file is not None else None
-        config = sim.SimConfig(planner=planner, sensor=sensor, frame_scale=frame_scale,
-                               time_limit_s=time_limit, rng=seed, wheel_slip=slip,
-                               keep_frames=frame_every if frames else 0)  # type: ignore[arg-type]
-        result = sim.simulate(scene, rig, config=config)
-        out.mkdir(parents=True, exist_ok=True)
-        files = write_sim_outputs(out, result, frames=frames)
-    except (LasercalError, ValueError, OSError) as err:
-        die(err)
+    if not path.is_file():
+        raise LasercalError(f"{world}: no such world file (bundled worlds: "
+                            f"{', '.join(bundled_worlds())})")
+    scene = load_world(path)
+    rig_file = calib if calib is not None else (
+        path.parent / scene.rig if scene.rig is not None else None)
+    rig = rigfile.load_rig(rig_file) if rig_file is not None else None
+    # SimConfig checks planner and sensor against its Literal choices
+    config = sim.SimConfig(planner=cast(Any, planner), sensor=cast(Any, sensor),
+                           frame_scale=frame_scale, time_limit_s=time_limit, rng=seed,
+                           wheel_slip=slip, keep_frames=frame_every if frames else 0)
+    result = sim.simulate(scene, rig, config=config)
+    out.mkdir(parents=True, exist_ok=True)
+    files = write_sim_outputs(out, result, frames=frames)
     summary = {**sim.sim_summary(result), "world": str(path), "files": files}
     if json_out:
         emit_json(summary)

@@ -178,5 +178,5 @@ def write_point_cloud(path: str | os.PathLike[str], points: ArrayLike) -> None:
     with atomic_path(path) as tmp:
         if len(p) == 0:       # open3d refuses empty clouds; an empty map is still a valid file
             tmp.write_text(_EMPTY_PCD if path.suffix == ".pcd" else _EMPTY_PLY, encoding="ascii")
-        elif not o3d.io.write_point_cloud(str(tmp), cloud, write_ascii=False):
+        elif not o3d.io.write_point_cloud(tmp, cloud, write_ascii=False):
             raise OSError(f"{path}: open3d could not write the point cloud")

@@ -24,8 +24,8 @@ from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.laser_plane import LaserPlane
 from lasercal.rig import Rig
 
-__all__ = ["RIG_FORMAT_VERSION", "dumps_rig", "load_rig", "loads_rig", "rig_to_dict", "save_rig",
-           "save_rig_opencv"]
+__all__ = ["RIG_FORMAT_VERSION", "dumps_rig", "load_laser_rig", "load_rig", "loads_rig",
+           "rig_to_dict", "save_rig", "save_rig_opencv"]
 
 RIG_FORMAT_VERSION = 1
 _COV_ORDER = ["tilt_rad", "baseline_m", "roll_rad"]
@@ -157,6 +157,31 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
     except OSError as err:
         raise RigFileError(f"{path}: cannot read the rig file ({err.strerror})") from None
     return loads_rig(text, source=str(path))
+
+
+def load_laser_rig(path: str | os.PathLike[str]) -> Rig:
+    """Read a rig file that must hold a laser plane (every command that triangulates).
+
+    Parameters
+    ----------
+    path : path
+        A rig file written by ``lasercal calibrate``.
+
+    Returns
+    -------
+    Rig
+        With ``laser`` set.
+
+    Raises
+    ------
+    RigFileError
+        As :func:`load_rig`, and if the rig has no laser plane (a camera-only calibration).
+    """
+    rig = load_rig(path)
+    if rig.laser is None:
+        raise RigFileError(f"{path}: the rig has no laser plane (camera only); run lasercal "
+                           "calibrate --stripes ... to calibrate the laser first")
+    return rig
 
 
 def loads_rig(text: str, *, source: str = "rig file") -> Rig:

@@ -101,6 +101,15 @@ class _Fields:
             raise self.error(n, f"'{key}' expected {size} finite numbers")
         return tuple(float(v) for v in vals)
 
+    def xy(self, key: str, default: tuple[float, float] | None = None) -> tuple[float, float]:
+        x, y = self.vector(key, 2, default)
+        return x, y
+
+    def xyz(self, key: str, default: tuple[float, float, float] | None = None
+            ) -> tuple[float, float, float]:
+        x, y, z = self.vector(key, 3, default)
+        return x, y, z
+
 
 def loads_world(text: str, *, source: str = "world file") -> World:
     """Parse world-file text.
@@ -142,10 +151,10 @@ def loads_world(text: str, *, source: str = "world file") -> World:
     target = None
     if "target" in top.map:
         f = _Fields(top.map["target"], "target", source, {"position", "radius", "height", "color"})
-        target = Target(position=f.vector("position", 2),
+        target = Target(position=f.xy("position"),
                         radius=f.number("radius", 0.08, positive=True),
                         height=f.number("height", 0.30, positive=True),
-                        color=f.vector("color", 3, (0.05, 0.6, 0.1)))
+                        color=f.xyz("color", (0.05, 0.6, 0.1)))
     rig = None
     if "rig" in top.map:
         if not isinstance(top.map["rig"].value, str):
@@ -167,17 +176,17 @@ def _items(top: _Fields, key: str) -> tuple[Any, ...]:
 
 
 def _cylinder(f: _Fields) -> Cylinder:
-    return Cylinder(center=f.vector("center", 2), radius=f.number("radius", positive=True),
+    return Cylinder(center=f.xy("center"), radius=f.number("radius", positive=True),
                     height=f.number("height", 0.6, positive=True), albedo=f.number("albedo", 0.6))
 
 
 def _box(f: _Fields) -> Box:
-    return Box(center=f.vector("center", 2), size=f.vector("size", 3),
+    return Box(center=f.xy("center"), size=f.xyz("size"),
                yaw=math.radians(f.number("yaw_deg", 0.0)), albedo=f.number("albedo", 0.6))
 
 
 def _wall(f: _Fields) -> Wall:
-    return Wall(start=f.vector("start", 2), end=f.vector("end", 2),
+    return Wall(start=f.xy("start"), end=f.xy("end"),
                 height=f.number("height", 1.0, positive=True), albedo=f.number("albedo", 0.7))
 
 

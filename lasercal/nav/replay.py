@@ -1,24 +1,32 @@
 """Replay of a recorded sequence through the navigation stage (``lasercal navigate``).
 
-Each frame goes image -> stripe -> triangulation -> local map -> target -> policy -> control; the
-commands are dead-reckoned into a trajectory, since a recording has no ground truth.
+Each frame goes image -> :class:`lasercal.sensing.pipeline.FramePipeline` (stripe, laser-off twin
+subtracted where one is given; triangulation; local map: the path ``lasercal reconstruct`` takes)
+-> target -> policy -> control; the commands are dead-reckoned into a trajectory, since a
+recording has no ground truth.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from lasercal.errors import ConfigError
+from lasercal.frames import robot_to_world_xy
 from lasercal.nav.control import ControlConfig, WheelCommand
 from lasercal.nav.kinematics import DriveSpec, integrate_pose
 from lasercal.nav.policy import NavDecision, PolicyConfig, PolicyState, decide, wheel_command
 from lasercal.nav.target import TargetConfig, detect_target
 from lasercal.rig import Rig
+from lasercal.sensing.pipeline import FramePipeline, PointCollector
+
+if TYPE_CHECKING:
+    from lasercal.sensing.localmap import FrameMap
+    from lasercal.sensing.reconstruct import FrameInput
 
 __all__ = ["ReplayFrame", "ReplayResult", "commands_csv", "replay_sequence"]
 
@@ -35,6 +43,8 @@ class ReplayFrame:
         Time of the frame, seconds (index / fps).
     n_stripe : int
         Stripe centres detected.
+    n_points : int
+        Valid 3-D points among them.
     obstacles : tuple of dict
         The frame's obstacles (``Obstacle.to_dict()``), robot frame.
     decision : NavDecision
@@ -46,6 +56,7 @@ class ReplayFrame:
     name: str
     t: float
     n_stripe: int
+    n_points: int
     obstacles: tuple[dict[str, Any], ...]
     decision: NavDecision
     command: WheelCommand
@@ -65,20 +76,30 @@ class ReplayResult:
         Obstacle points of every frame placed with the dead-reckoned pose, frame W.
     skipped : tuple of (name, reason)
         Unreadable frames.
+    p_cam, uv, frame, sigma_z : arrays
+        Every frame's valid stripe points, frame C, as ``lasercal reconstruct`` keeps them
+        (``points.ply``): (K, 3) metres, (K, 2) pixels, (K,) int (the index into ``frames``),
+        (K,) metres.
     """
 
     frames: tuple[ReplayFrame, ...]
     poses: NDArray[np.float64]
     points_world: NDArray[np.float64]
     skipped: tuple[tuple[str, str], ...]
+    p_cam: NDArray[np.float64]
+    uv: NDArray[np.float64]
+    frame: NDArray[np.int32]
+    sigma_z: NDArray[np.float64]
 
 
 def replay_sequence(
-    images: Iterable[tuple[str, NDArray[np.uint8] | None]],
+    frames: Iterable[FrameInput],
     rig: Rig,
     *,
     fps: float = 30.0,
-    stripe_preset: str = "default",
+    preset: str = "default",
+    orientation: str | None = None,
+    crop_to_plane: bool = True,
     policy: PolicyConfig | None = None,
     control: ControlConfig | None = None,
     drive: DriveSpec | None = None,
@@ -86,22 +107,23 @@ def replay_sequence(
 ) -> ReplayResult:
     """Run the navigation pipeline over recorded frames, as the robot would have (open loop).
 
-    Each frame: stripe (:func:`lasercal.sensing.stripe.detect_stripe`) -> triangulation -> local
-    map -> target -> :func:`decide` -> :func:`wheel_command`; the commands are integrated with the
-    kinematics (eq 19, corrected) at ``1 / fps`` per frame for the dead-reckoned trajectory.
-    The recorded robot did not necessarily follow these commands: the trajectory is what the
-    policy would have driven, not where the camera was.
+    Each frame: :class:`lasercal.sensing.pipeline.FramePipeline` (stripe -> triangulation ->
+    local map, as ``lasercal reconstruct``) -> target -> :func:`decide` -> :func:`wheel_command`;
+    the commands are integrated with the kinematics (eq 19, corrected) at ``1 / fps`` per frame
+    for the dead-reckoned trajectory. The recorded robot did not necessarily follow these
+    commands: the trajectory is what the policy would have driven, not where the camera was.
 
     Parameters
     ----------
-    images : iterable of (name, image or None)
-        RGB frames in order; None for an unreadable frame (skipped, no command).
+    frames : iterable of FrameInput
+        In order (:func:`lasercal.sensing.reconstruct.iter_frames`), with optional laser-off
+        twins; a frame without an image is skipped (no command).
     rig : Rig
         With a laser plane.
     fps : float
         Frame rate, Hz.
-    stripe_preset : str
-        Stripe detector preset.
+    preset, orientation, crop_to_plane
+        The stripe search (:class:`lasercal.sensing.pipeline.FramePipeline`).
     policy, control, drive, target : configs, optional
 
     Returns
@@ -112,42 +134,64 @@ def replay_sequence(
     ------
     LasercalError
         If the rig has no laser plane.
-    ValueError
-        If ``fps`` is not positive.
+    ConfigError
+        If ``fps`` is not positive, or for an unknown preset or orientation.
+    InputImageError
+        If a frame's size differs from the rig's camera.
     """
-    from lasercal.sensing.localmap import LocalMapper
-    from lasercal.sensing.stripe import StripeConfig, detect_stripe
-    from lasercal.sensing.triangulate import Triangulator
-
     if not fps > 0:
         raise ConfigError(f"fps: expected a positive frame rate, got {fps}")
-    policy = PolicyConfig() if policy is None else policy
-    control = ControlConfig() if control is None else control
-    drive = DriveSpec() if drive is None else drive
-    target = TargetConfig() if target is None else target
-    tri, mapper = Triangulator(rig), LocalMapper(rig)
-    cfg = StripeConfig.preset(stripe_preset)  # type: ignore[arg-type]
-    state, pose = PolicyState(), np.zeros(3)
-    frames, poses, pts, skipped = [], [pose], [], []
-    for name, image in images:
-        if image is None:
-            skipped.append((name, "unreadable"))
+    pipe = FramePipeline(rig, preset=preset, orientation=orientation, crop_to_plane=crop_to_plane)
+    run = _Run(rig, policy=policy, control=control, drive=drive, target=target)
+    for item in frames:
+        if item.image is None:
+            run.skipped.append((item.name, item.error or "unreadable"))
             continue
-        det = detect_stripe(image, config=cfg)
-        fm = mapper(tri(det.uv, sigma_px=det.sigma_px), det.uv)
-        seen = detect_target(image, rig.camera, mount=rig.mount, config=target)
+        i = len(run.frames)
+        det, tri, fm = pipe(item.image, off=item.off, frame=i, name=item.name)
+        run.points.add(tri)
+        cmd, dec, goal = run.step(item.image, fm, 1.0 / fps)
+        run.frames.append(ReplayFrame(item.name, i / fps, len(det.uv), int(tri.valid.sum()),
+                                      tuple(o.to_dict() for o in fm.obstacles), dec, cmd, goal))
+    return run.result()
+
+
+class _Run:
+    """The replay's state over frames: policy state, dead-reckoned pose, records."""
+
+    def __init__(self, rig: Rig, *, policy: PolicyConfig | None, control: ControlConfig | None,
+                 drive: DriveSpec | None, target: TargetConfig | None) -> None:
+        self.rig = rig
+        self.policy = PolicyConfig() if policy is None else policy
+        self.control = ControlConfig() if control is None else control
+        self.drive = DriveSpec() if drive is None else drive
+        self.target = TargetConfig() if target is None else target
+        self.state, self.pose = PolicyState(), np.zeros(3)
+        self.poses: list[NDArray[np.float64]] = [self.pose]
+        self.obstacle_points: list[NDArray[np.float64]] = []
+        self.frames: list[ReplayFrame] = []
+        self.skipped: list[tuple[str, str]] = []
+        self.points = PointCollector()
+
+    def step(self, image: NDArray[np.uint8], fm: FrameMap, dt: float
+             ) -> tuple[WheelCommand, NavDecision, tuple[float, float] | None]:
+        """Decide on one frame's map and target, command, and dead-reckon ``dt`` seconds."""
+        seen = detect_target(image, self.rig.camera, mount=self.rig.mount, config=self.target)
         goal = None if seen is None else seen.position_robot
-        dec, state = decide(fm, goal, state, odom_pose=pose, config=policy)
-        cmd = wheel_command(dec, config=policy, control=control)
-        obst = fm.points_robot[~fm.point_floor, :2]
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        pts.append(pose[:2] + obst @ np.array([[c, s], [-s, c]]))
-        frames.append(ReplayFrame(name, len(frames) / fps, len(det.uv),
-                                  tuple(o.to_dict() for o in fm.obstacles), dec, cmd, goal))
-        pose = integrate_pose(pose, cmd.omega_l, cmd.omega_r, 1.0 / fps, drive=drive)
-        poses.append(pose)
-    return ReplayResult(tuple(frames), np.array(poses),
-                        np.concatenate(pts) if pts else np.zeros((0, 2)), tuple(skipped))
+        dec, self.state = decide(fm, goal, self.state, odom_pose=self.pose, config=self.policy)
+        cmd = wheel_command(dec, config=self.policy, control=self.control)
+        obstacles = fm.points_robot[~fm.point_floor, :2]
+        self.obstacle_points.append(robot_to_world_xy(self.pose, obstacles))
+        self.pose = integrate_pose(self.pose, cmd.omega_l, cmd.omega_r, dt, drive=self.drive)
+        self.poses.append(self.pose)
+        return cmd, dec, goal
+
+    def result(self) -> ReplayResult:
+        p_cam, uv, frame, sigma_z = self.points.arrays()
+        pts = self.obstacle_points
+        return ReplayResult(tuple(self.frames), np.array(self.poses),
+                            np.concatenate(pts) if pts else np.zeros((0, 2)),
+                            tuple(self.skipped), p_cam, uv, frame, sigma_z)
 
 
 def commands_csv(result: ReplayResult) -> str:

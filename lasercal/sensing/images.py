@@ -188,7 +188,7 @@ def _iter_video(path: Path, on_error: str) -> Iterator[ImageItem]:
             ok, bgr = cap.read()
             if not ok or bgr is None:
                 break
-            rgb = np.ascontiguousarray(bgr[:, :, ::-1])
+            rgb = np.ascontiguousarray(bgr[:, :, ::-1], dtype=np.uint8)
             yield ImageItem(f"{path}#{i:06d}", path, i, rgb)
             i += 1
         if i == 0:

@@ -196,11 +196,11 @@ def free_range(rig: Rig) -> float:
     >>> round(free_range(rig), 4)  # (0.25 - 0.06) / tan(0.0875)
     2.1659
     """
-    _require_laser(rig)
+    plane = _require_laser(rig)
     T = rig.mount.T_robot_cam
     R, c = T[:3, :3], T[:3, 3]
-    n_r = R @ rig.laser.n
-    k_r = rig.laser.k + n_r @ c
+    n_r = R @ plane.n
+    k_r = plane.k + n_r @ c
     axis = R[:, 2]
     side = np.cross(axis, [0.0, 0.0, 1.0])
     if np.linalg.norm(side) < 1e-9:
@@ -234,7 +234,7 @@ class LocalMapper:
 
     def __init__(self, rig: Rig, *, config: LocalMapConfig | None = None,
                  orientation: str = "horizontal") -> None:
-        _require_laser(rig)
+        self._plane = _require_laser(rig)
         self.rig = rig
         self.config = LocalMapConfig() if config is None else config
         self.orientation = orientation
@@ -252,7 +252,7 @@ class LocalMapper:
 
     def _floor_bearings(self) -> NDArray[np.float64]:
         """Bearing of each column's expected return (the sheet on the floor), else its ray."""
-        cam, plane = self.rig.camera, self.rig.laser
+        cam, plane = self.rig.camera, self._plane
         idx = np.arange(self._n_cols, dtype=float)
         other = np.full_like(idx, cam.cy if self._axis == 0 else cam.cx)
         uv = np.column_stack([idx, other] if self._axis == 0 else [other, idx])
@@ -263,7 +263,7 @@ class LocalMapper:
         line = np.cross(plane.n, n_f)
         if np.linalg.norm(line) > 1e-9:
             A = np.array([plane.n, n_f, line])
-            p0 = np.linalg.solve(A, [plane.k, k_f, 0.0])
+            p0 = np.linalg.solve(A, np.array([plane.k, k_f, 0.0]))
             s = np.linspace(-20.0, 20.0, 4001)
             pts = p0 + s[:, None] * (line / np.linalg.norm(line))
             uv_f, vis = cam.project_masked(pts)

@@ -1,13 +1,11 @@
 """The pipeline behind ``lasercal reconstruct``: frames -> stripe -> points -> local maps -> map.
 
-Per frame (:class:`FramePipeline`, built once per rig): the stripe detector
-(:func:`lasercal.sensing.stripe.detect_stripe`, laser-off twin subtracted where one is given), the
-triangulation (:class:`lasercal.sensing.triangulate.Triangulator`) and the local map
-(:class:`lasercal.sensing.localmap.LocalMapper`). Over all frames (:func:`reconstruct`): every
-point in
-the camera frame with its pixel, frame index and ``sigma_z``; each frame's robot-frame points
-moved into the world with its robot pose and fused (:func:`lasercal.io.pointcloud.fuse_points`); and
-a 2-D occupancy grid from the per-column scans. :func:`write_reconstruction` writes the folder.
+Each frame goes through :class:`lasercal.sensing.pipeline.FramePipeline` (stripe, laser-off twin
+subtracted where one is given; triangulation; local map), the path ``lasercal navigate`` and the
+simulator share. Over all frames (:func:`reconstruct`): every point in the camera frame with its
+pixel, frame index and ``sigma_z``; each frame's robot-frame points moved into the world with its
+robot pose and fused (:func:`lasercal.io.pointcloud.fuse_points`); and a 2-D occupancy grid from
+the per-column scans. :func:`write_reconstruction` writes the folder.
 
 Without poses every frame gets the identity pose: the frames are taken as views from one place
 (a static sensor), so the fused map and occupancy grid overlay them in the robot frame.
@@ -27,19 +25,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import ConfigError, InputImageError, LasercalError, LasercalWarning
+from lasercal.errors import InputImageError, LasercalError, LasercalWarning
 from lasercal.frames import T_world_robot
 from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.io.poses import Poses
 from lasercal.rig import Rig
-from lasercal.sensing.localmap import FrameMap, LocalMapConfig, LocalMapper, Obstacle
+from lasercal.sensing.localmap import FrameMap, LocalMapConfig, Obstacle
 from lasercal.sensing.occupancy import OccupancyConfig, OccupancyGrid, occupancy_grid
-from lasercal.sensing.triangulate import Triangulated, Triangulator, _require_laser, plane_region
+from lasercal.sensing.pipeline import FramePipeline, PointCollector, stripe_config
+from lasercal.sensing.triangulate import Triangulated
 
-__all__ = ["FrameInput", "FramePipeline", "FrameRecord", "ReconstructConfig", "Reconstruction",
-           "iter_frames", "reconstruct", "write_reconstruction"]
-
-PRESETS = ("default", "fast", "paper", "steger")
+__all__ = ["FrameInput", "FrameRecord", "ReconstructConfig", "Reconstruction", "iter_frames",
+           "reconstruct", "write_reconstruction"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +47,9 @@ class ReconstructConfig:
     ----------
     preset : {"default", "fast", "paper", "steger"}
         Stripe detector preset (``lasercal.sensing.stripe.StripeConfig.preset``).
+    orientation : {"auto", "horizontal", "vertical"} or None
+        Stripe orientation; None: the preset's
+        (:func:`lasercal.sensing.pipeline.stripe_config`).
     localmap : LocalMapConfig
     occupancy : OccupancyConfig
     voxel_m, nb_neighbors, std_ratio : float, int, float
@@ -62,6 +62,7 @@ class ReconstructConfig:
     """
 
     preset: str = "default"
+    orientation: str | None = None
     localmap: LocalMapConfig = field(default_factory=LocalMapConfig)
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
     voxel_m: float = 0.01
@@ -70,13 +71,12 @@ class ReconstructConfig:
     crop_to_plane: bool = True
 
     def __post_init__(self) -> None:
-        if self.preset not in PRESETS:
-            raise ConfigError(f"preset: expected one of {', '.join(PRESETS)}, got {self.preset!r}")
+        stripe_config(self.preset, self.orientation)  # refuses an unknown preset or orientation
 
 
 @dataclass(frozen=True, eq=False)
 class FrameInput:
-    """One frame to reconstruct: its name, laser-on image, optional laser-off twin, or an error."""
+    """One input frame: its name, laser-on image, optional laser-off twin, or why it failed."""
 
     name: str
     image: NDArray[np.uint8] | None
@@ -178,72 +178,6 @@ class Reconstruction:
                 "poses": self.poses_used}
 
 
-class FramePipeline:
-    """Stripe detection, triangulation and local map of one frame, per-rig work done once.
-
-    Parameters
-    ----------
-    rig : Rig
-        With a laser plane.
-    preset : {"default", "fast", "paper", "steger"}
-        Stripe detector preset.
-    localmap : LocalMapConfig, optional
-    crop_to_plane : bool
-        Search only the rectangle where the sheet can appear
-        (:func:`lasercal.sensing.triangulate.plane_region`, computed once here); a peak outside it
-        cannot be the stripe and would triangulate to no point.
-
-    Raises
-    ------
-    LasercalError
-        If the rig has no laser plane.
-    """
-
-    def __init__(self, rig: Rig, *, preset: str = "default",
-                 localmap: LocalMapConfig | None = None, crop_to_plane: bool = True) -> None:
-        from lasercal.sensing.stripe import StripeConfig
-
-        _require_laser(rig)
-        self.rig = rig
-        self.stripe_config = StripeConfig.preset(preset)
-        self.triangulator = Triangulator(rig)
-        self.region = plane_region(rig) if crop_to_plane else None
-        self._localmap = LocalMapConfig() if localmap is None else localmap
-        self._mappers: dict[str, LocalMapper] = {}
-
-    def mapper(self, orientation: str) -> LocalMapper:
-        """The local mapper for a stripe orientation (built on first use)."""
-        if orientation not in self._mappers:
-            self._mappers[orientation] = LocalMapper(self.rig, config=self._localmap,
-                                                     orientation=orientation)
-        return self._mappers[orientation]
-
-    def __call__(self, image: NDArray[np.uint8], *, off: NDArray[np.uint8] | None = None,
-                 frame: int = -1) -> tuple[Any, Triangulated, FrameMap]:
-        """Detect, triangulate and map one frame.
-
-        Parameters
-        ----------
-        image : (H, W, 3) uint8 RGB or (H, W) gray
-        off : same, optional
-            Laser-off twin.
-        frame : int
-            Frame index.
-
-        Returns
-        -------
-        detection : lasercal.sensing.stripe.StripeDetection
-        tri : Triangulated
-        frame_map : FrameMap
-        """
-        from lasercal.sensing.stripe import detect_stripe
-
-        det = detect_stripe(image, off=off, config=self.stripe_config, region=self.region)
-        tri = self.triangulator(det.uv, sigma_px=det.sigma_px, frame=frame,
-                                orientation=det.orientation)
-        return det, tri, self.mapper(det.orientation)(tri, frame=frame)
-
-
 def iter_frames(inputs: Iterable[str | os.PathLike[str]], *,
                 twin: tuple[str, str] | None = None) -> Iterator[FrameInput]:
     """Frames of the command's inputs: files, folders, globs or videos, with optional twins.
@@ -327,18 +261,16 @@ def reconstruct(frames: Iterable[FrameInput], rig: Rig, *, poses: Poses | None =
     from lasercal.io.pointcloud import FusionConfig, fuse_points
 
     cfg = ReconstructConfig() if config is None else config
-    _require_laser(rig)
-    pipe = FramePipeline(rig, preset=cfg.preset, localmap=cfg.localmap,
-                         crop_to_plane=cfg.crop_to_plane)
+    pipe = FramePipeline(rig, preset=cfg.preset, orientation=cfg.orientation,
+                         localmap=cfg.localmap, crop_to_plane=cfg.crop_to_plane)
     acc = _Accumulator(rig)
     records: list[FrameRecord] = []
     for i, item in enumerate(frames):
         if item.image is None:
             records.append(FrameRecord(index=i, file=item.name, error=item.error or "unreadable"))
             continue
-        _check_size(item, rig)
         t0 = time.perf_counter()
-        _, tri, fm = pipe(item.image, off=item.off, frame=i)
+        _, tri, fm = pipe(item.image, off=item.off, frame=i, name=item.name)
         dt = time.perf_counter() - t0
         pose = _pose_of(poses, i)
         acc.add(tri, fm, pose)
@@ -352,18 +284,12 @@ def reconstruct(frames: Iterable[FrameInput], rig: Rig, *, poses: Poses | None =
                       stacklevel=2)
     fusion = FusionConfig(voxel_m=cfg.voxel_m, nb_neighbors=cfg.nb_neighbors,
                           std_ratio=cfg.std_ratio)
-    return Reconstruction(frames=tuple(records), **acc.points(),
+    p_cam, uv, frame, sigma_z = acc.cam.arrays()
+    return Reconstruction(frames=tuple(records), p_cam=p_cam, uv=uv, frame=frame,
+                          sigma_z=sigma_z,
                           map_points=fuse_points(acc.world_points(), config=fusion),
                           occupancy=acc.grid(cfg.occupancy), best_map=acc.best,
                           poses_used=poses is not None)
-
-
-def _check_size(item: FrameInput, rig: Rig) -> None:
-    h, w = item.image.shape[:2]
-    cam = rig.camera
-    if (w, h) != (cam.width, cam.height):
-        raise InputImageError(f"{item.name}: image is {w}x{h} but the rig's camera is "
-                              f"{cam.width}x{cam.height}; use the rig calibrated for this camera")
 
 
 class _Accumulator:
@@ -371,16 +297,14 @@ class _Accumulator:
 
     def __init__(self, rig: Rig) -> None:
         self.rig = rig
-        self.cam: list[tuple[NDArray, NDArray, NDArray, NDArray]] = []
-        self.world: list[NDArray] = []
-        self.rays: list[tuple[NDArray, NDArray, NDArray]] = []
+        self.cam = PointCollector()
+        self.world: list[NDArray[np.float64]] = []
+        self.rays: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]] = []
         self.best: FrameMap | None = None
 
     def add(self, tri: Triangulated, fm: FrameMap,
             pose: tuple[float, float, float] | None) -> None:
-        ok = tri.valid
-        self.cam.append((tri.p_cam[ok], tri.uv[ok], np.full(int(ok.sum()), tri.frame, np.int32),
-                         tri.sigma_z[ok]))
+        self.cam.add(tri)
         if self.best is None or len(fm.obstacles) >= len(self.best.obstacles):
             self.best = fm
         if pose is None:
@@ -394,14 +318,7 @@ class _Accumulator:
         origin = T[:2, :2] @ np.array([m.x_m, m.y_m]) + T[:2, 3]
         self.rays.append((np.broadcast_to(origin, ends.shape), ends, ~fm.scan_floor[hit]))
 
-    def points(self) -> dict[str, NDArray]:
-        if not self.cam:
-            return {"p_cam": np.zeros((0, 3)), "uv": np.zeros((0, 2)),
-                    "frame": np.zeros(0, np.int32), "sigma_z": np.zeros(0)}
-        p, uv, fr, s = (np.concatenate(a) for a in zip(*self.cam, strict=True))
-        return {"p_cam": p, "uv": uv, "frame": fr, "sigma_z": s}
-
-    def world_points(self) -> NDArray:
+    def world_points(self) -> NDArray[np.float64]:
         return np.concatenate(self.world) if self.world else np.zeros((0, 3))
 
     def grid(self, config: OccupancyConfig) -> OccupancyGrid:

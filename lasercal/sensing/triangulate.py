@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lasercal.errors import ConfigError, LasercalError
+from lasercal.laser_plane import LaserPlane
 from lasercal.rig import Rig
 
 __all__ = ["Triangulated", "Triangulator", "plane_region", "triangulate"]
@@ -72,7 +73,8 @@ class Triangulated:
         return int(self.p_cam.shape[0])
 
 
-def _require_laser(rig: Rig) -> None:
+def _require_laser(rig: Rig) -> LaserPlane:
+    """The rig's laser plane; a camera-only rig (or no rig) is refused."""
     if not isinstance(rig, Rig):
         raise TypeError(f"rig: expected a lasercal.rig.Rig, got {type(rig).__name__}")
     if rig.laser is None:
@@ -80,6 +82,7 @@ def _require_laser(rig: Rig) -> None:
             "rig has no laser plane (a camera-only rig): run `lasercal calibrate --stripes ...` "
             "to calibrate the laser before reconstructing"
         )
+    return rig.laser
 
 
 def _as_uv(uv: ArrayLike) -> NDArray[np.float64]:
@@ -135,10 +138,10 @@ class Triangulator:
     """
 
     def __init__(self, rig: Rig, *, tabulate: bool = True) -> None:
-        _require_laser(rig)
+        self._plane = _require_laser(rig)
         self.rig = rig
         cam = rig.camera
-        n, k = rig.laser.n, rig.laser.k
+        n, k = self._plane.n, self._plane.k
         if n[1] > 0:
             n, k = -n, -k
         self._n = np.array(n)
@@ -158,7 +161,7 @@ class Triangulator:
 
     def _plane_jacobian(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Derivatives of n (3, 3: a column per tilt, baseline, roll) and of k (3,)."""
-        a, d, r = self.rig.laser.tilt, self.rig.laser.baseline, self.rig.laser.roll
+        a, d, r = self._plane.tilt, self._plane.baseline, self._plane.roll
         if not np.isfinite(d):
             return np.zeros((3, 3)), np.zeros(3)
         ca, sa, cr, sr = np.cos(a), np.sin(a), np.cos(r), np.sin(r)
@@ -193,7 +196,7 @@ class Triangulator:
             return xy, dxy
         if self._table is None:
             return self._exact(uv, axis)
-        return self._interpolate(uv, axis)
+        return self._interpolate(uv, axis, self._table)
 
     def _exact(
         self, uv: NDArray[np.float64], axis: int
@@ -205,7 +208,8 @@ class Triangulator:
         return cam.undistort(uv), cam.undistort(uv + step) - cam.undistort(uv - step)
 
     def _interpolate(
-        self, uv: NDArray[np.float64], axis: int
+        self, uv: NDArray[np.float64], axis: int,
+        table: tuple[NDArray[np.float64], NDArray[np.float64]],
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         w, h = self._w, self._h
         u0 = np.clip(np.floor(uv[:, 0]), 0, w - 2).astype(np.intp)
@@ -216,7 +220,7 @@ class Triangulator:
         i10 = i00 + w
         xy = np.empty_like(uv)
         dxy = np.empty_like(uv)
-        for c, t in enumerate(self._table):          # x~ then y~ tables, (H*W,) each
+        for c, t in enumerate(table):                # x~ then y~ tables, (H*W,) each
             t00, t01, t10, t11 = t.take(i00), t.take(i00 + 1), t.take(i10), t.take(i10 + 1)
             top = t00 + fu * (t01 - t00)
             bottom = t10 + fu * (t11 - t10)
@@ -329,10 +333,10 @@ def plane_region(rig: Rig, *, margin_px: int = 24, step_px: int = 2
     >>> plane_region(rig)  # horizon at v = 239.5 + 600 tan 5 deg = 292
     (268, 480, 0, 640)
     """
-    _require_laser(rig)
+    plane = _require_laser(rig)
     cam = rig.camera
     full = (0, cam.height, 0, cam.width)
-    n, k = np.asarray(rig.laser.n, dtype=np.float64), float(rig.laser.k)
+    n, k = np.asarray(plane.n, dtype=np.float64), float(plane.k)
     if k == 0.0:
         return full
     us = np.union1d(np.arange(0, cam.width, step_px), [cam.width - 1])

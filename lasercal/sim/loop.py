@@ -25,11 +25,17 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from lasercal.camera import Camera
 from lasercal.errors import ConfigError
-from lasercal.frames import Mount, T_world_robot, apply_transform
+from lasercal.frames import (
+    Mount,
+    T_world_robot,
+    apply_transform,
+    robot_to_world_xy,
+    world_to_robot_xy,
+)
 from lasercal.laser_plane import LaserPlane
 from lasercal.nav.control import ControlConfig, WheelCommand
 from lasercal.nav.kinematics import DriveSpec, integrate_pose
@@ -258,7 +264,7 @@ def scaled_camera(camera: Camera, scale: float) -> Camera:
 # Geometry: footprint collisions in frame W (ray casting is lasercal.sim.render.cast_rays)
 
 
-def robot_collides(world: World, xy: tuple[float, float], radius: float) -> str | None:
+def robot_collides(world: World, xy: ArrayLike, radius: float) -> str | None:
     """What a robot footprint (a circle) at ``xy`` overlaps, or None.
 
     Parameters
@@ -284,9 +290,7 @@ def robot_collides(world: World, xy: tuple[float, float], radius: float) -> str 
         if np.hypot(*(p - cyl.center)) < radius + cyl.radius:
             return f"cylinder{i}"
     for i, box in enumerate(world.boxes):
-        c, s = np.cos(box.yaw), np.sin(box.yaw)
-        q = p - box.center
-        local = np.array([c * q[0] + s * q[1], -s * q[0] + c * q[1]])
+        local = world_to_robot_xy((*box.center, box.yaw), p)[0]  # the box's own frame
         out = np.maximum(np.abs(local) - np.array(box.size[:2]) / 2, 0.0)
         if np.hypot(*out) < radius:
             return f"box{i}"
@@ -315,9 +319,8 @@ class _Reading:
 
 def _target_in_robot(world: World, pose: NDArray) -> tuple[float, float]:
     assert world.target is not None
-    dx, dy = np.subtract(world.target.position, pose[:2])
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    return float(c * dx + s * dy), float(-s * dx + c * dy)
+    x, y = world_to_robot_xy(pose, [world.target.position])[0]
+    return float(x), float(y)
 
 
 class _TruthSensor:
@@ -327,6 +330,7 @@ class _TruthSensor:
         from lasercal.sensing.localmap import LocalMapper
         from lasercal.sim.render.config import LaserSpec
 
+        assert rig.laser is not None, "simulate() checks the rig has a laser plane"
         self.rig, self.world, cam = rig, world, rig.camera
         self.mapper = LocalMapper(rig)
         spec = LaserSpec(plane=rig.laser)
@@ -386,13 +390,14 @@ class _PipelineSensor:
     """Render the view, detect the stripe and the target, triangulate, build the local map."""
 
     def __init__(self, rig: Rig, world: World, config: SimConfig) -> None:
-        from lasercal.sensing.reconstruct import FramePipeline
+        from lasercal.sensing.pipeline import FramePipeline
         from lasercal.sim.render import Renderer
         from lasercal.sim.render.config import DEFAULT_RENDER, LaserSpec
 
         self.rig, self.world, self.config = rig, world, config
         render_cfg = DEFAULT_RENDER.fast() if config.render is None else config.render
         self.renderer = Renderer(rig.camera, config=render_cfg)
+        assert rig.laser is not None, "simulate() checks the rig has a laser plane"
         self.laser = LaserSpec(plane=rig.laser, power=config.laser_power)
         self.pipeline = FramePipeline(rig, preset=config.stripe_preset)  # as reconstruct
 
@@ -414,7 +419,9 @@ class _Stages:
     """Debounced decision changes: a stage event when a new decision holds for ``hold`` frames."""
 
     def __init__(self, hold: int) -> None:
-        self.hold, self.current, self.candidate, self.count = hold, None, None, 0
+        self.hold, self.count = hold, 0
+        self.current: str | None = None
+        self.candidate: str | None = None
 
     def update(self, t: float, name: str, reason: str) -> SimEvent | None:
         if name == self.current:
@@ -433,7 +440,8 @@ class _Planner:
     """Table 1 (with its state) or DWA (with a target remembered through odometry)."""
 
     def __init__(self, config: SimConfig) -> None:
-        self.config, self.state, self.target_odom = config, PolicyState(), None
+        self.config, self.state = config, PolicyState()
+        self.target_odom: tuple[float, float] | None = None
         self.vel = (0.0, 0.0)
         self.mem = (np.zeros((0, 2)), np.zeros(0, np.int_))
         self.heading0: float | None = None
@@ -447,23 +455,22 @@ class _Planner:
             cmd = wheel_command(dec, config=cfg.policy, control=cfg.control)
             stage = dec.kind.value if dec.detour is None else f"avoid_{dec.detour}"
             return cmd, dec.kind.value, stage, dec.reason
-        c, s = np.cos(odom[2]), np.sin(odom[2])
         if reading.target_robot is not None:
-            tx, ty = reading.target_robot
-            self.target_odom = (odom[0] + c * tx - s * ty, odom[1] + s * tx + c * ty)
+            tx, ty = robot_to_world_xy(odom, [reading.target_robot])[0]
+            self.target_odom = (float(tx), float(ty))
         if self.heading0 is None:
             self.heading0 = float(odom[2])
         # no target known: a point 3 m ahead along the pre-determined direction (as Table 1)
         ahead = self.heading0 - odom[2]
         goal = (3.0 * np.cos(ahead), 3.0 * np.sin(ahead))
         if self.target_odom is not None:
-            dx, dy = self.target_odom[0] - odom[0], self.target_odom[1] - odom[1]
-            goal = (c * dx + s * dy, -s * dx + c * dy)
+            gx, gy = world_to_robot_xy(odom, [self.target_odom])[0]
+            goal = (float(gx), float(gy))
         dc = cfg.dwa
         self.mem = remember_points(*self.mem, reading.frame_map, odom, frames=dc.memory_frames,
                                    range_m=dc.memory_range_m, stride=dc.memory_stride)
-        d = self.mem[0][self.mem[1] > 0] - odom[:2]   # this frame's points are in the scan
-        mem_robot = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+        # this frame's points are in the scan
+        mem_robot = world_to_robot_xy(odom, self.mem[0][self.mem[1] > 0])
         dwa = replace(cfg.dwa, period_s=1.0 / cfg.rate_hz, d_s=cfg.policy.d_s)
         res = dwa_command(reading.frame_map, goal, self.vel, memory_robot=mem_robot,
                           drive=cfg.drive, config=dwa)
@@ -547,8 +554,12 @@ def _run(world: World, sensor: Any, planner: _Planner, config: SimConfig,
         pose = integrate_pose(pose, cmd.omega_l * slip[0], cmd.omega_r * slip[1], dt,
                               drive=config.drive)
         odom = integrate_pose(odom, cmd.omega_l, cmd.omega_r, dt, drive=config.drive)
-        ts.append(t), poses.append(pose), odoms.append(odom)
-        cmds.append((cmd.omega_l, cmd.omega_r)), names.append(name), reasons.append(reason)
+        ts.append(t)
+        poses.append(pose)
+        odoms.append(odom)
+        cmds.append((cmd.omega_l, cmd.omega_r))
+        names.append(name)
+        reasons.append(reason)
         n_obs.append(len(reading.frame_map.obstacles) if reading.frame_map is not None else 0)
         ev = stages.update(t - dt, stage, reason)
         if ev is not None:

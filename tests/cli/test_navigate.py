@@ -6,16 +6,16 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from lasercal.cli.navigate import navigate
-from lasercal.cli.simulate import simulate
+from lasercal.io.pointcloud import read_points_ply
+from tests._paths import CALIB_DATA
 
 runner = CliRunner()
 
 
 def make_app() -> typer.Typer:
-    app = typer.Typer()
-    app.command()(navigate)
-    app.command()(simulate)
+    # the commands as lasercal runs them (main.py registers them with its error handling)
+    from lasercal.cli.main import app
+
     return app
 
 
@@ -126,3 +126,100 @@ def test_navigate_errors_are_one_line(tmp_path, rig_file):
                                      str(rig_file), "-o", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+# ---- navigate and reconstruct share the frame pipeline -----------------------------------------
+
+@pytest.mark.parametrize("flags", [[], ["--preset", "fast", "--no-crop", "--orientation",
+                                        "horizontal"]])
+def test_navigate_sees_what_reconstruct_sees_on_the_sequence(tmp_path, flags):
+    # the same frames through both commands: the same points and obstacles, frame by frame
+    # (reconstruct writes no decision and navigate no map: only the per-frame parts compare)
+    rig = str(CALIB_DATA / "rig.yaml")
+    seq = str(CALIB_DATA / "sequence")
+    app = make_app()
+    for cmd in ("reconstruct", "navigate"):
+        res = runner.invoke(app, [cmd, seq, "--calib", rig, "-o", str(tmp_path / cmd), "-q",
+                                  *flags])
+        assert res.exit_code == 0, res.output
+    rec = [json.loads(x) for x in (tmp_path / "reconstruct" / "frames.jsonl").read_text()
+           .splitlines()]
+    nav = [json.loads(x) for x in (tmp_path / "navigate" / "decisions.jsonl").read_text()
+           .splitlines()]
+    assert len(rec) == len(nav) == 30
+    assert [r["file"] for r in rec] == [n["name"] for n in nav]
+    assert [r["n_points"] for r in rec] == [n["n_points"] for n in nav]
+    assert [r["obstacles"] for r in rec] == [n["obstacles"] for n in nav]
+    assert sum(len(r["obstacles"]) for r in rec) > 30          # the sequence has obstacles
+    # the points themselves: navigate's points.ply is reconstruct's, byte for byte
+    ply = [(tmp_path / cmd / "points.ply").read_bytes() for cmd in ("reconstruct", "navigate")]
+    assert ply[0] == ply[1]
+    assert len(read_points_ply(tmp_path / "navigate" / "points.ply")) == sum(
+        r["n_points"] for r in rec)
+
+
+def test_navigate_subtracts_laser_off_twins(tmp_path):
+    import cv2
+
+    from lasercal.io import rigfile
+    from tests.sensing.test_reconstruct import BOX, RIG, _image
+
+    rng = np.random.default_rng(6)
+    on, off = _image(BOX, rng), _image(BOX, rng, stripe=False)
+    # a red poster just above the stripe, in both frames: only the off-subtraction removes it
+    for img in (on, off):
+        img[280:290, 200:400, 0] = 250
+    d = tmp_path / "in"
+    d.mkdir()
+    cv2.imwrite(str(d / "s1_on.png"), on[:, :, ::-1])
+    cv2.imwrite(str(d / "s1_off.png"), off[:, :, ::-1])
+    rigfile.save_rig(tmp_path / "rig.yaml", RIG)
+    base = ["navigate", "--calib", str(tmp_path / "rig.yaml"), "--json"]
+    res = runner.invoke(make_app(), [*base, str(d), "-o", str(tmp_path / "twin"), "--twin-on",
+                                     "_on", "--twin-off", "_off"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["frames"] == 1               # the off frame is no frame
+    twin = json.loads((tmp_path / "twin" / "decisions.jsonl").read_text())
+    assert twin["name"].endswith("s1_on.png") and twin["n_points"] == 640
+    assert len(twin["obstacles"]) == 1
+    assert twin["obstacles"][0]["near_m"] == pytest.approx(1.0, abs=5e-3)
+    # the laser-on frame alone: the poster hides the stripe in its 200 columns (ambiguous peaks)
+    res = runner.invoke(make_app(), [*base, str(d / "s1_on.png"), "-o", str(tmp_path / "on")])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "on" / "decisions.jsonl").read_text())["n_points"] == 440
+
+
+@pytest.mark.parametrize(("flags", "message"), [
+    (["--twin-off", "_off"], "--twin-on and --twin-off: give both"),
+    (["--orientation", "diagonal"], "orientation: expected one of auto, horizontal, vertical"),
+    (["--preset", "turbo"], "preset: expected one of default, fast, paper, steger"),
+])
+def test_navigate_bad_option_is_one_line_error(tmp_path, rig_file, flags, message):
+    frames = _frames(tmp_path, 1)
+    res = runner.invoke(make_app(), ["navigate", *frames, "--calib", str(rig_file), "-o",
+                                     str(tmp_path / "o"), *flags])
+    assert res.exit_code == 2
+    assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_shared_options_are_one_definition():
+    from typer.main import get_command
+
+    group = get_command(make_app())
+    ctx = group.make_context("lasercal", ["navigate", "--help"], resilient_parsing=True)
+    cmds = {name: group.get_command(ctx, name) for name in ("navigate", "reconstruct")}
+    shared = ("preset", "orientation", "crop", "twin_on", "twin_off", "quiet", "json_out")
+    params = {name: {p.name: p for p in cmd.params} for name, cmd in cmds.items()}
+    for name in shared:
+        nav, rec = params["navigate"][name], params["reconstruct"][name]
+        assert (nav.opts, nav.secondary_opts, nav.help, nav.default) == (
+            rec.opts, rec.secondary_opts, rec.help, rec.default), name
+    # flags show no value placeholder in --help
+    for name in ("navigate", "reconstruct"):
+        res = runner.invoke(make_app(), [name, "--help"], env={"COLUMNS": "200"})
+        assert res.exit_code == 0
+        lines = [ln for ln in res.stdout.splitlines() if any(
+            f in ln for f in ("--crop", "--quiet", "--json"))]
+        assert len(lines) == 3 and not any("<bool>" in ln for ln in lines)
+        assert "--orientation" in res.stdout and "--twin-on" in res.stdout

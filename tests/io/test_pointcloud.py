@@ -68,7 +68,8 @@ def test_core_modules_do_not_import_open3d():
     import subprocess
 
     code = ("import sys, lasercal.sensing.triangulate, lasercal.sensing.localmap, "
-            "lasercal.sensing.occupancy, lasercal.sensing.reconstruct; "
+            "lasercal.sensing.occupancy, lasercal.sensing.pipeline, lasercal.sensing.reconstruct, "
+            "lasercal.nav.replay; "
             "print(*(m in sys.modules for m in ('open3d', 'matplotlib', 'typer')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False", "False"]

@@ -12,6 +12,7 @@ import typer
 import yaml
 from typer.testing import CliRunner
 
+from lasercal.cli._common import handle_errors
 from lasercal.cli.render import render
 from lasercal.errors import WorldFileError
 from lasercal.io.poses import read_poses
@@ -142,7 +143,7 @@ def test_bad_specs_are_refused(tmp_path, edit, match):
 
 def test_cli_render_json_and_errors(tmp_path):
     app = typer.Typer()
-    app.command()(render)
+    app.command()(handle_errors(render))
     runner = CliRunner()
     tiny = {**TINY, "checkerboard": {"n_views": 1, "distance_m": [0.5, 0.6]},
             "sequence": {"n_frames": 0}}

@@ -57,7 +57,7 @@ def test_pipeline_obstacle_returns_lie_on_the_surfaces():
     # once put a quarter of the returns in front of or behind the wall: the remembered map
     # then closed passages and the policy timed out in 42 % of the random worlds
     from lasercal.frames import T_world_robot, apply_transform
-    from lasercal.sensing.reconstruct import FramePipeline
+    from lasercal.sensing.pipeline import FramePipeline
     from lasercal.sim.render import Renderer
     from lasercal.sim.render.config import DEFAULT_RENDER, LaserSpec
 

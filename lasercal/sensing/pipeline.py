@@ -1,0 +1,209 @@
+"""The one per-frame path from an image to a local map, shared by every command.
+
+:class:`FramePipeline` runs, for one frame, the stripe detector
+(:func:`lasercal.sensing.stripe.detect_stripe`, with the laser-off twin subtracted where one is
+given, searching only the image rectangle the laser sheet can reach), the triangulation
+(:class:`lasercal.sensing.triangulate.Triangulator`) and the local map
+(:class:`lasercal.sensing.localmap.LocalMapper`), with the per-rig work done once. ``lasercal
+reconstruct`` (:func:`lasercal.sensing.reconstruct.reconstruct`), ``lasercal navigate``
+(:func:`lasercal.nav.replay.replay_sequence`) and the simulator's camera sensor all call it, so
+the same frame gives the same points and obstacles in each. :class:`PointCollector` gathers the
+valid points of many frames for ``points.ply``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lasercal.errors import ConfigError, InputImageError
+from lasercal.rig import Rig
+from lasercal.sensing.localmap import FrameMap, LocalMapConfig, LocalMapper
+from lasercal.sensing.stripe import StripeConfig, StripeDetection, detect_stripe
+from lasercal.sensing.triangulate import Triangulated, Triangulator, _require_laser, plane_region
+
+__all__ = ["FramePipeline", "FrameResult", "PointCollector", "stripe_config"]
+
+_Preset = Literal["default", "fast", "paper", "steger"]
+_Orientation = Literal["auto", "horizontal", "vertical"]
+_PRESETS: tuple[_Preset, ...] = ("default", "fast", "paper", "steger")
+_ORIENTATIONS: tuple[_Orientation, ...] = ("auto", "horizontal", "vertical")
+
+
+def stripe_config(preset: str = "default", orientation: str | None = None) -> StripeConfig:
+    """The stripe detector's configuration: a named preset, its orientation optionally replaced.
+
+    Parameters
+    ----------
+    preset : {"default", "fast", "paper", "steger"}
+        :meth:`lasercal.sensing.stripe.StripeConfig.preset`.
+    orientation : {"auto", "horizontal", "vertical"} or None
+        The scan direction (one centre per image column for ``horizontal``, per row for
+        ``vertical``, chosen per frame for ``auto``). None: the preset's own (``horizontal`` for
+        ``fast``, ``auto`` for the others).
+
+    Returns
+    -------
+    StripeConfig
+
+    Raises
+    ------
+    ConfigError
+        For another preset or orientation.
+
+    Examples
+    --------
+    >>> stripe_config("fast").orientation, stripe_config("fast", "vertical").orientation
+    ('horizontal', 'vertical')
+    """
+    name = next((p for p in _PRESETS if p == preset), None)
+    if name is None:
+        raise ConfigError(f"preset: expected one of {', '.join(_PRESETS)}, got {preset!r}")
+    config = StripeConfig.preset(name)
+    if orientation is None:
+        return config
+    scan = next((o for o in _ORIENTATIONS if o == orientation), None)
+    if scan is None:
+        raise ConfigError(f"orientation: expected one of {', '.join(_ORIENTATIONS)}, "
+                          f"got {orientation!r}")
+    return replace(config, orientation=scan)
+
+
+class FrameResult(NamedTuple):
+    """What :class:`FramePipeline` found in one frame (a tuple: ``det, tri, fm = pipe(image)``).
+
+    Attributes
+    ----------
+    detection : StripeDetection
+        The stripe centres, pixels.
+    tri : Triangulated
+        Their 3-D points, frame C, with ``valid`` and ``sigma_z``.
+    frame_map : FrameMap
+        The local map: obstacles and the per-column scan, robot frame.
+    """
+
+    detection: StripeDetection
+    tri: Triangulated
+    frame_map: FrameMap
+
+
+class FramePipeline:
+    """Stripe detection, triangulation and local map of one frame, per-rig work done once.
+
+    Parameters
+    ----------
+    rig : Rig
+        With a laser plane.
+    preset : {"default", "fast", "paper", "steger"}
+        Stripe detector preset.
+    orientation : {"auto", "horizontal", "vertical"} or None
+        Stripe orientation; None: the preset's (:func:`stripe_config`).
+    localmap : LocalMapConfig, optional
+    crop_to_plane : bool
+        Search only the rectangle where the sheet can appear
+        (:func:`lasercal.sensing.triangulate.plane_region`, computed once here); a peak outside it
+        cannot be the stripe and would triangulate to no point.
+
+    Raises
+    ------
+    LasercalError
+        If the rig has no laser plane.
+    ConfigError
+        For an unknown preset or orientation.
+    """
+
+    def __init__(self, rig: Rig, *, preset: str = "default", orientation: str | None = None,
+                 localmap: LocalMapConfig | None = None, crop_to_plane: bool = True) -> None:
+        _require_laser(rig)
+        self.rig = rig
+        self.stripe_config = stripe_config(preset, orientation)
+        self.triangulator = Triangulator(rig)
+        self.region = plane_region(rig) if crop_to_plane else None
+        self._localmap = LocalMapConfig() if localmap is None else localmap
+        self._mappers: dict[str, LocalMapper] = {}
+
+    def mapper(self, orientation: str) -> LocalMapper:
+        """The local mapper for a stripe orientation (built on first use)."""
+        if orientation not in self._mappers:
+            self._mappers[orientation] = LocalMapper(self.rig, config=self._localmap,
+                                                     orientation=orientation)
+        return self._mappers[orientation]
+
+    def __call__(self, image: NDArray[np.uint8], *, off: NDArray[np.uint8] | None = None,
+                 frame: int = -1, name: str = "image") -> FrameResult:
+        """Detect, triangulate and map one frame.
+
+        Parameters
+        ----------
+        image : (H, W, 3) uint8 RGB or (H, W) gray
+            The size of the rig's camera.
+        off : same, optional
+            Laser-off twin.
+        frame : int
+            Frame index (kept in the points and the map).
+        name : str
+            The frame's name, for the error message.
+
+        Returns
+        -------
+        FrameResult
+
+        Raises
+        ------
+        InputImageError
+            If the image's size is not the rig's camera's, or the twin's not the image's.
+        """
+        h, w = image.shape[:2]
+        cam = self.rig.camera
+        if (w, h) != (cam.width, cam.height):
+            raise InputImageError(f"{name}: image is {w}x{h} but the rig's camera is "
+                                  f"{cam.width}x{cam.height}; use the rig calibrated for this "
+                                  "camera")
+        det = detect_stripe(image, off=off, config=self.stripe_config, region=self.region)
+        tri = self.triangulator(det.uv, sigma_px=det.sigma_px, frame=frame,
+                                orientation=det.orientation)
+        return FrameResult(det, tri, self.mapper(det.orientation)(tri, frame=frame))
+
+
+class PointCollector:
+    """The valid points of many frames, kept per frame and concatenated once at the end.
+
+    Examples
+    --------
+    >>> from lasercal.sensing.triangulate import Triangulated
+    >>> tri = Triangulated(p_cam=np.ones((2, 3)), valid=np.array([True, False]),
+    ...                    sigma_z=np.zeros(2), uv=np.zeros((2, 2)), frame=4)
+    >>> points = PointCollector()
+    >>> points.add(tri)
+    >>> points.arrays()[2]
+    array([4], dtype=int32)
+    """
+
+    def __init__(self) -> None:
+        self._parts: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int32],
+                                NDArray[np.float64]]] = []
+
+    def add(self, tri: Triangulated) -> None:
+        """Keep a frame's valid points (``tri.frame`` is their frame index)."""
+        ok = tri.valid
+        self._parts.append((tri.p_cam[ok], tri.uv[ok],
+                            np.full(int(ok.sum()), tri.frame, np.int32), tri.sigma_z[ok]))
+
+    def arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int32],
+                              NDArray[np.float64]]:
+        """All points so far, as ``points.ply`` holds them.
+
+        Returns
+        -------
+        p_cam : (N, 3) float array, metres, frame C
+        uv : (N, 2) float array, pixels
+        frame : (N,) int32 array
+        sigma_z : (N,) float array, metres
+        """
+        if not self._parts:
+            return np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0, np.int32), np.zeros(0)
+        p, uv, fr, s = (np.concatenate(a) for a in zip(*self._parts, strict=True))
+        return p, uv, fr, s
