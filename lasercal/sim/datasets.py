@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 
 from lasercal import __version__
 from lasercal.camera import Camera
-from lasercal.errors import ConfigError, WorldFileError
-from lasercal.frames import Mount, T_world_robot
+from lasercal.errors import ConfigError, InputImageError, WorldFileError
+from lasercal.frames import Mount, T_world_robot, rotation_z
 from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.laser_plane import LaserPlane
 from lasercal.scene import Checkerboard, World
@@ -44,11 +44,10 @@ __all__ = [
 
 
 def _rotation(rx: float, ry: float, rz: float) -> NDArray[np.float64]:
-    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
+    cx, sx, cy, sy = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry)
     Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
     Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
+    return rotation_z(rz) @ Ry @ Rx
 
 
 def random_board_poses(
@@ -203,6 +202,10 @@ class _Spec:
             raise self.error(key, f"expected {n or 'a list of'} finite numbers, got {v!r}")
         return tuple(float(x) for x in v)
 
+    def pair(self, key: str, default: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = self.vec(key, 2, default)
+        return lo, hi
+
     def sub(self, key: str) -> _Spec:
         return _Spec(self.data.get(key, {}), f"{self.where}.{key}".lstrip("."), self.source)
 
@@ -245,7 +248,7 @@ def _spec_laser(c: _Spec) -> LaserSpec:
 def _spec_config(c: _Spec) -> RenderConfig:
     names = {f.name for f in fields(RenderConfig)}
     c.unknown(names)
-    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in c.data.items()}
+    kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in c.data.items()}
     try:
         return replace(DEFAULT_RENDER, **kw)
     except (ValueError, TypeError) as err:
@@ -309,10 +312,10 @@ def load_dataset_spec(path: str | os.PathLike[str]) -> DatasetSpec:
                            square_m=b.num("square_m", 0.025), margin_m=b.num("margin_m", 0.02),
                            black=b.num("black", 0.05), white=b.num("white", 0.85)),
         config=_spec_config(top.sub("render")), seed=int(top.num("seed")),
-        n_views=int(cb.num("n_views", 20)), view_distance_m=cb.vec("distance_m", 2, (0.35, 0.75)),
+        n_views=int(cb.num("n_views", 20)), view_distance_m=cb.pair("distance_m", (0.35, 0.75)),
         view_max_tilt_deg=cb.num("max_tilt_deg", 35.0), gray_views=bool(cb.data.get("gray", True)),
         n_stripe_poses=int(st.num("n_poses", 10)),
-        stripe_distance_m=st.vec("distance_m", 2, (0.3, 0.6)),
+        stripe_distance_m=st.pair("distance_m", (0.3, 0.6)),
         stripe_max_tilt_deg=st.num("max_tilt_deg", 25.0), n_frames=n_frames, world=world,
         dt_s=sq.num("dt_s", 0.1), speed_mps=sq.num("speed_mps", 0.25),
         turn_rate_rad_s=np.deg2rad(sq.num("turn_rate_deg_s", 0.0)))
@@ -334,7 +337,7 @@ class DatasetSummary:
     bytes_written: int = 0
 
 
-def _seeds(spec: DatasetSpec) -> dict[str, NDArray[np.uint32]]:
+def _seeds(spec: DatasetSpec) -> dict[str, NDArray[np.uint32 | np.uint64]]:
     """Independent seed streams, so that rendering a subset reproduces the full set."""
     names = ("view_poses", "view_noise", "stripe_poses", "stripe_noise", "frame_noise")
     kids = np.random.SeedSequence(spec.seed).spawn(len(names))
@@ -398,7 +401,7 @@ def _depth_png(depth_m: NDArray) -> NDArray[np.uint8]:
     return buf.ravel()
 
 
-def _write_png(path: Path, image: NDArray[np.uint8]) -> None:
+def _write_png(path: Path, image: NDArray) -> None:
     img = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
     with atomic_path(path) as tmp:
         if not cv2.imwrite(str(tmp), img, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
@@ -417,8 +420,8 @@ def _rig_truth(spec: DatasetSpec) -> dict[str, Any]:
                         "tilt_deg": float(np.rad2deg(las.plane.tilt)),
                         "baseline_m": las.plane.baseline,
                         "roll_deg": float(np.rad2deg(las.plane.roll))},
-        "laser": {"origin_cam": las.origin_cam.tolist(),
-                  "direction_cam": las.direction_cam.tolist(), "fan_deg": las.fan_deg,
+        "laser": {"origin_cam": np.asarray(las.origin_cam).tolist(),
+                  "direction_cam": np.asarray(las.direction_cam).tolist(), "fan_deg": las.fan_deg,
                   "thickness_m": las.thickness_m, "divergence_rad": las.divergence_rad,
                   "power": las.power, "color_rgb": list(las.color_rgb)},
         "mount": asdict(spec.mount), "board": asdict(spec.board),
@@ -430,7 +433,7 @@ def _rig_truth(spec: DatasetSpec) -> dict[str, Any]:
 def _save_truth(folder: Path, meta: dict[str, Any], arrays: dict[str, NDArray]) -> None:
     atomic_write_text(folder / "truth.json", json.dumps(meta, indent=1) + "\n")
     with atomic_path(folder / "truth.npz") as tmp:
-        np.savez_compressed(tmp, **arrays)
+        np.savez_compressed(tmp, allow_pickle=False, **arrays)  # numeric arrays only
 
 
 def _view_arrays(views: list[RenderedView], index_name: str) -> dict[str, NDArray]:
@@ -474,8 +477,8 @@ def _render_views(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: dict,
 def _board_arrays(poses: list[NDArray[np.float64]], idx: list[int], views: list[RenderedView]
                   ) -> dict[str, NDArray]:
     return {"T_cam_board": np.stack([poses[i] for i in idx]),
-            "corners_uv": np.stack([v.corners_uv_true for v in views]),
-            "corners_in_image": np.stack([v.corners_in_image for v in views])}
+            "corners_uv": np.stack([np.asarray(v.corners_uv_true) for v in views]),
+            "corners_in_image": np.stack([np.asarray(v.corners_in_image) for v in views])}
 
 
 def _render_stripes(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: dict,
@@ -521,8 +524,9 @@ def _render_sequence(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: di
         Ts.append(T)
         tick()
     n = len(xyt)
-    write_poses(folder / "poses.csv", Poses(frame=np.arange(n), t=np.arange(n) * spec.dt_s,
-                                            x=xyt[:, 0], y=xyt[:, 1], theta=xyt[:, 2]))
+    t = np.arange(n, dtype=np.float64) * spec.dt_s
+    write_poses(folder / "poses.csv", Poses(frame=np.arange(n), t=t, x=xyt[:, 0], y=xyt[:, 1],
+                                            theta=xyt[:, 2]))
     atomic_write_text(folder / "world.yaml", dump_world(spec.world))
     meta = {**_rig_truth(spec), "files": files, "index": idx,
             "surface_names": list(views[0].surface_names) if views else []}
@@ -626,6 +630,8 @@ def load_dataset_truth(folder: str | os.PathLike[str]) -> dict[str, Any]:
     ------
     FileNotFoundError
         If the folder has no truth files.
+    InputImageError
+        If a depth or surface map in ``truth.npz`` is not a PNG image.
     """
     folder = Path(folder)
     meta = json.loads((folder / "truth.json").read_text())
@@ -633,7 +639,7 @@ def load_dataset_truth(folder: str | os.PathLike[str]) -> dict[str, Any]:
     with np.load(folder / "truth.npz") as z:
         arrays = {k: z[k] for k in z.files}
     depth_keys = sorted(k for k in arrays if k.startswith("depth_png_"))
-    depth = [cv2.imdecode(arrays.pop(k), cv2.IMREAD_UNCHANGED).astype(np.float32) / 1000.0
+    depth = [_decode_png(folder, k, arrays.pop(k)).astype(np.float32) / 1000.0
              for k in depth_keys]
     if depth:
         d = np.stack(depth)
@@ -641,10 +647,18 @@ def load_dataset_truth(folder: str | os.PathLike[str]) -> dict[str, Any]:
         meta["depth_m"] = d
     surf_keys = sorted(k for k in arrays if k.startswith("surface_png_"))
     if surf_keys:
-        meta["surface_id"] = np.stack([cv2.imdecode(arrays.pop(k), cv2.IMREAD_UNCHANGED)
-                                       .astype(np.int16) - 1 for k in surf_keys])
+        meta["surface_id"] = np.stack([_decode_png(folder, k, arrays.pop(k)).astype(np.int16) - 1
+                                       for k in surf_keys])
     for k in ("lit", "shadow"):
         if k in arrays:
             arrays[k] = np.unpackbits(arrays[k], axis=2, count=W).astype(bool)
     meta.update(arrays)
     return meta
+
+
+def _decode_png(folder: Path, key: str, buf: NDArray[np.uint8]) -> NDArray:
+    img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InputImageError(f"{folder / 'truth.npz'}: {key} is not a PNG image; render the "
+                              "folder again")
+    return np.asarray(img)

@@ -64,7 +64,7 @@ def _write_frames(out: Path, images: tuple) -> list[str]:
         names.append(name)
     h, w = images[0].shape[:2]
     with atomic_path(out / "frames.mp4") as tmp:
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (w, h))
+        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*"mp4v"), 10.0, (w, h))
         for img in images:
             writer.write(img[..., ::-1])
         writer.release()

@@ -12,7 +12,7 @@ Radiometric units: "full scale" is the linear sensor signal that saturates the 8
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,7 +36,7 @@ class RenderConfig:
         ``quality``: float64, adaptive ``supersample`` x ``supersample`` sampling of every pixel
         that holds an edge, a texture change or the laser sheet (the others are uniform at the
         pixel scale and take one sample). ``fast``: float32, one ray per pixel centre (rays
-        cached by :class:`lasercal.sim.loop.render.Renderer`), laser shading only near the sheet.
+        cached by :class:`lasercal.sim.render.Renderer`), laser shading only near the sheet.
     supersample : int
         Sub-samples per pixel and axis in quality mode. OpenCV's corner detector on a 3x3
         render lands about 0.09 px RMS from the truth (aliasing); 6x6 about 0.05 px.
@@ -174,7 +174,7 @@ def _unit(v: ArrayLike, name: str) -> NDArray[np.float64]:
     a = np.asarray(v, dtype=np.float64).ravel()
     norm = float(np.linalg.norm(a)) if a.shape == (3,) else 0.0
     if a.shape != (3,) or not np.isfinite(norm) or norm < 1e-12:
-        raise ConfigError(f"LaserSpec.{name}: expected a finite non-zero 3-vector, got {v}")
+        raise ConfigError(f"LaserSpec.{name}: expected a finite non-zero 3-vector, got {str(v)}")
     return a / norm
 
 
@@ -247,16 +247,20 @@ class LaserSpec:
         object.__setattr__(self, "direction_cam", d)
         object.__setattr__(self, "_e2", np.cross(n, d))
 
-    def half_width(self, r: NDArray[np.floating]) -> NDArray[np.floating]:
+    @overload
+    def half_width(self, r: float) -> float: ...
+    @overload
+    def half_width(self, r: NDArray[np.floating]) -> NDArray[np.floating]: ...
+    def half_width(self, r: float | NDArray[np.floating]) -> float | NDArray[np.floating]:
         """1/e^2 half-width of the sheet at range ``r`` from the emitter, metres.
 
         Parameters
         ----------
-        r : float array, metres
+        r : float or float array, metres
 
         Returns
         -------
-        float array, metres
+        float or float array, metres
         """
         return self.thickness_m + self.divergence_rad * r
 

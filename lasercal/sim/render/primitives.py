@@ -1,0 +1,434 @@
+"""Scene primitives and the nearest-hit ray tracer, in a scene frame S.
+
+S is frame C for board views and frame W (or frame W turned with the camera's heading, in fast
+mode) for world views. Every primitive intersects rays (``intersect``: ray parameter of the
+nearest hit, inf for none) and describes its surface at hit points (``surface``: normal, RGB
+albedo and face). The obstacles of a world (boxes, cylinders, walls, the target post) also
+intersect and shade rays given as separate x, y, z arrays of any shape (``hit``,
+``shade_soa``), which the fast mode uses on image-shaped ray tables. :func:`cast_rays` exposes
+the tracer for the simulator's exact laser sensor and line-of-sight tests.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import DTypeLike, NDArray
+
+from lasercal.errors import ConfigError
+from lasercal.frames import rotation_z, world_to_robot_xy
+from lasercal.scene import Checkerboard, World
+from lasercal.sim.render.config import RenderConfig
+
+__all__ = ["cast_rays"]
+
+_MAX_FACES = 8  # face ids: primitive index * _MAX_FACES + face
+
+# Which rays to test against primitive i: None (all of them) or their indices.
+_Cull = Callable[[int], NDArray[np.int64] | None]
+
+
+class _Prim(Protocol):
+    name: str
+
+    def bounds(self) -> NDArray[np.float64] | None: ...
+
+    def intersect(self, o: NDArray, d: NDArray) -> NDArray: ...
+
+    def surface(self, p: NDArray, d: NDArray) -> tuple[NDArray, NDArray, NDArray]: ...
+
+
+class _Obstacle(_Prim, Protocol):
+    """A world's primitive other than the floor: also traced and shaded on ray tables."""
+
+    def hit(self, o: NDArray, dx: NDArray, dy: NDArray, dz: NDArray) -> NDArray: ...
+
+    def shade_soa(self, o: NDArray, d: tuple[NDArray, NDArray, NDArray], t: NDArray,
+                  light: NDArray, cfg: RenderConfig) -> tuple[NDArray, NDArray]: ...
+
+
+def _mul(a: NDArray, M: NDArray) -> NDArray:
+    """``a @ M`` for tall ``a`` (N, k) by columns: avoids BLAS threads on tiny inner dimensions."""
+    M = np.asarray(M)
+    cols = [a[:, 0] * a.dtype.type(M[0, j]) if M.ndim == 2 else a[:, 0] * a.dtype.type(M[0])
+            for j in range(M.shape[1] if M.ndim == 2 else 1)]
+    for i in range(1, M.shape[0]):
+        for j in range(len(cols)):
+            cols[j] = cols[j] + a[:, i] * a.dtype.type(M[i, j] if M.ndim == 2 else M[i])
+    return np.stack(cols, axis=1) if M.ndim == 2 else cols[0]
+
+
+def _rowdot(a: NDArray, b: NDArray) -> NDArray:
+    """Row-wise dot product of two (N, k) arrays."""
+    out = a[:, 0] * b[:, 0]
+    for i in range(1, a.shape[1]):
+        out = out + a[:, i] * b[:, i]
+    return out
+
+
+def _gray(a: float, n: int, dtype: DTypeLike) -> NDArray:
+    return np.full((n, 3), a, dtype=dtype)
+
+
+def _facing(normal: NDArray, d: NDArray) -> NDArray:
+    """Flip normals to face the incoming ray."""
+    flip = _rowdot(normal, d) > 0
+    normal[flip] *= -1
+    return normal
+
+
+def _positive(t: NDArray) -> NDArray:
+    return np.where(np.isfinite(t) & (t > 0), t, np.inf)
+
+
+class _Floor:
+    """The floor z = 0 of frame W (infinite)."""
+
+    def __init__(self, albedo: float) -> None:
+        self.name, self.albedo = "floor", float(albedo)
+
+    def bounds(self) -> None:
+        return None
+
+    def intersect(self, o: NDArray, d: NDArray) -> NDArray:
+        return self.hit(o, d[:, 0], d[:, 1], d[:, 2])
+
+    def hit(self, o: NDArray, dx: NDArray, dy: NDArray, dz: NDArray) -> NDArray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return _positive(dz.dtype.type(-o[2]) / dz)
+
+    def surface(self, p: NDArray, d: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        n = np.zeros_like(p)
+        n[:, 2] = 1.0
+        return n, _gray(self.albedo, len(p), p.dtype), np.zeros(len(p), np.int16)
+
+
+class _Board:
+    """A checkerboard with its margin; frame B given by ``T_S_board``."""
+
+    def __init__(self, board: Checkerboard, T_S_board: NDArray) -> None:
+        self.name, self.board = "board", board
+        self.R, self.c = T_S_board[:3, :3], T_S_board[:3, 3]
+        self.n = self.R[:, 2]
+        self.ext = board.extent_board()
+
+    def bounds(self) -> NDArray:
+        x0, x1, y0, y1 = self.ext
+        xy = np.array([[x0, y0, 0], [x1, y0, 0], [x0, y1, 0], [x1, y1, 0]])
+        return xy @ self.R.T + self.c
+
+    def intersect(self, o: NDArray, d: NDArray) -> NDArray:
+        n = self.n.astype(d.dtype)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = _positive(((self.c - o) @ n) / _mul(d, n))
+        hit = np.isfinite(t)
+        xy = _mul((o - self.c) + t[hit, None] * d[hit], self.R[:, :2])
+        x0, x1, y0, y1 = self.ext
+        inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+        t[np.flatnonzero(hit)[~inside]] = np.inf
+        return t
+
+    def surface(self, p: NDArray, d: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        xy = _mul(p - self.c, self.R[:, :2])
+        a = np.nan_to_num(self.board.albedo_at(np.asarray(xy, np.float64)), nan=self.board.white)
+        n = _facing(np.broadcast_to(self.n, p.shape).astype(p.dtype), d)
+        return n, np.repeat(a[:, None], 3, axis=1).astype(p.dtype), np.zeros(len(p), np.int16)
+
+
+class _Box:
+    """A box standing on the floor, yawed about z."""
+
+    def __init__(self, name: str, center: tuple[float, float], size: tuple[float, float, float],
+                 yaw: float, albedo: float) -> None:
+        self.name, self.albedo = name, float(albedo)
+        self.h = np.array(size, dtype=np.float64) / 2
+        self.c = np.array([center[0], center[1], self.h[2]])
+        self.R = rotation_z(yaw)  # local -> S
+
+    def bounds(self) -> NDArray:
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        return (signs * self.h) @ self.R.T + self.c
+
+    def intersect(self, o: NDArray, d: NDArray) -> NDArray:
+        return self.hit(o, d[:, 0], d[:, 1], d[:, 2])
+
+    def hit(self, o: NDArray, dx: NDArray, dy: NDArray, dz: NDArray) -> NDArray:
+        """Slab method in the box's frame; arrays of any shape (structure of arrays)."""
+        f = dx.dtype.type
+        c, s_ = self.R[0, 0], self.R[1, 0]
+        o_l = (o - self.c) @ self.R
+        near, far = [], []
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for d_l, o_a, h in ((dx * f(c) + dy * f(s_), o_l[0], self.h[0]),
+                                (dy * f(c) - dx * f(s_), o_l[1], self.h[1]),
+                                (dz, o_l[2], self.h[2])):
+                inv = 1 / d_l
+                t1 = (f(-h - o_a)) * inv
+                t2 = (f(h - o_a)) * inv
+                near.append(np.minimum(t1, t2))
+                far.append(np.maximum(t1, t2))
+            t_near = np.maximum(np.maximum(near[0], near[1]), near[2])
+            t_far = np.minimum(np.minimum(far[0], far[1]), far[2])
+            return np.where((t_far >= t_near) & (t_near > 0), t_near, f(np.inf))
+
+    def shade_soa(self, o: NDArray, d: tuple[NDArray, NDArray, NDArray], t: NDArray,
+                  light: NDArray, cfg: RenderConfig) -> tuple[NDArray, NDArray]:
+        """Ambient radiance and face of hits (structure of arrays); faces are flat."""
+        f = t.dtype.type
+        c, s_ = self.R[0, 0], self.R[1, 0]
+        px, py, pz = (f(o[k] - self.c[k]) + t * d[k] for k in range(3))
+        lx, ly = px * f(c) + py * f(s_), py * f(c) - px * f(s_)
+        ax, ay, az = np.abs(lx) / f(self.h[0]), np.abs(ly) / f(self.h[1]), np.abs(pz) / f(self.h[2])
+        face = np.where((ax >= ay) & (ax >= az), (lx > 0).astype(np.int32),
+                        np.where(ay >= az, 2 + (ly > 0), 4 + (pz > 0)))
+        normals = np.array([[-c, -s_, 0], [c, s_, 0], [s_, -c, 0], [-s_, c, 0], [0, 0, -1],
+                            [0, 0, 1]])
+        shade = self.albedo * (cfg.ambient + cfg.light * np.maximum(normals @ light, 0))
+        return shade.astype(t.dtype)[face], face
+
+    def surface(self, p: NDArray, d: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        p_l = _mul(p - self.c, self.R)
+        axis = np.argmax(np.abs(p_l) / self.h, axis=1)
+        sign = np.sign(p_l[np.arange(len(p)), axis])
+        n_l = np.zeros_like(p)
+        n_l[np.arange(len(p)), axis] = sign
+        face = (2 * axis + (sign > 0)).astype(np.int16)
+        return _mul(n_l, self.R.T), _gray(self.albedo, len(p), p.dtype), face
+
+
+class _Cylinder:
+    """A vertical cylinder on the floor, with a top cap; RGB albedo (the target is one)."""
+
+    def __init__(self, name: str, center: tuple[float, float], radius: float, height: float,
+                 albedo_rgb: tuple[float, float, float]) -> None:
+        self.name = name
+        self.c = np.array(center, dtype=np.float64)
+        self.r, self.height = float(radius), float(height)
+        self.albedo = np.array(albedo_rgb, dtype=np.float64)
+
+    def bounds(self) -> NDArray:
+        xy = self.c + self.r * np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]])
+        return np.vstack([np.column_stack([xy, np.full(4, z)]) for z in (0.0, self.height)])
+
+    def intersect(self, o: NDArray, d: NDArray) -> NDArray:
+        return self.hit(o, d[:, 0], d[:, 1], d[:, 2])
+
+    def hit(self, o: NDArray, dx: NDArray, dy: NDArray, dz: NDArray) -> NDArray:
+        """Side (nearer root of the quadratic) and top cap; arrays of any shape."""
+        f = dx.dtype.type
+        ox, oy = f(o[0] - self.c[0]), f(o[1] - self.c[1])
+        a = dx * dx + dy * dy
+        b = dx * ox + dy * oy
+        cc = f(ox * ox + oy * oy - self.r**2)
+        disc = b * b - a * cc
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            t_side = (-b - np.sqrt(np.maximum(disc, 0))) / a
+            z = f(o[2]) + t_side * dz
+            t_side = np.where((disc >= 0) & (z >= 0) & (z <= self.height) & (t_side > 0),
+                              t_side, f(np.inf))
+            t_cap = f(self.height - o[2]) / dz
+            px, py = ox + t_cap * dx, oy + t_cap * dy
+            t_cap = np.where((px * px + py * py <= f(self.r**2)) & (t_cap > 0), t_cap,
+                             f(np.inf))
+        return np.minimum(t_side, t_cap)
+
+    def shade_soa(self, o: NDArray, d: tuple[NDArray, NDArray, NDArray], t: NDArray,
+                  light: NDArray, cfg: RenderConfig) -> tuple[NDArray, NDArray]:
+        """Ambient radiance (mean over RGB) and face (0 side, 1 cap) of hits."""
+        f = t.dtype.type
+        px, py = f(o[0] - self.c[0]) + t * d[0], f(o[1] - self.c[1]) + t * d[1]
+        pz = f(o[2]) + t * d[2]
+        rho = np.sqrt(px * px + py * py)
+        cap = np.abs(pz - f(self.height)) < np.abs(rho - f(self.r))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos_side = (px * f(light[0]) + py * f(light[1])) / rho
+        cos_l = np.where(cap, f(light[2]), cos_side)
+        a = f(self.albedo.mean())
+        return a * (f(cfg.ambient) + f(cfg.light) * np.maximum(cos_l, 0)), cap.astype(np.int32)
+
+    def surface(self, p: NDArray, d: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        rel = p[:, :2] - self.c
+        rho = np.sqrt(_rowdot(rel, rel))
+        cap = np.abs(p[:, 2] - self.height) < np.abs(rho - self.r)
+        n = np.zeros_like(p)
+        with np.errstate(invalid="ignore"):  # rows of rays that missed are NaN; masked later
+            n[:, :2] = rel / np.maximum(rho, 1e-12)[:, None]
+        n[cap] = (0.0, 0.0, 1.0)
+        albedo = np.broadcast_to(self.albedo.astype(p.dtype), p.shape).copy()
+        return n, albedo, cap.astype(np.int16)
+
+
+class _Wall:
+    """A vertical wall of zero thickness from ``start`` to ``end``, both sides visible."""
+
+    def __init__(self, name: str, start: tuple[float, float], end: tuple[float, float],
+                 height: float, albedo: float) -> None:
+        self.name, self.albedo, self.height = name, float(albedo), float(height)
+        self.a = np.array([start[0], start[1], 0.0])
+        e = np.array([end[0] - start[0], end[1] - start[1], 0.0])
+        self.length = float(np.linalg.norm(e))
+        if self.length <= 0:
+            raise ConfigError(f"{name}: start and end coincide")
+        self.u = e / self.length
+        self.n = np.array([-self.u[1], self.u[0], 0.0])
+
+    def bounds(self) -> NDArray:
+        b = self.a + self.length * self.u
+        return np.array([self.a, b, self.a + [0, 0, self.height], b + [0, 0, self.height]])
+
+    def intersect(self, o: NDArray, d: NDArray) -> NDArray:
+        return self.hit(o, d[:, 0], d[:, 1], d[:, 2])
+
+    def hit(self, o: NDArray, dx: NDArray, dy: NDArray, dz: NDArray) -> NDArray:
+        """A vertical rectangle; arrays of any shape."""
+        f = dx.dtype.type
+        nx, ny, ux, uy = (f(v) for v in (self.n[0], self.n[1], self.u[0], self.u[1]))
+        ox, oy = f(o[0] - self.a[0]), f(o[1] - self.a[1])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            t = -(ox * nx + oy * ny) / (dx * nx + dy * ny)
+            s = (ox + t * dx) * ux + (oy + t * dy) * uy
+            z = f(o[2]) + t * dz
+            ok = (t > 0) & (s >= 0) & (s <= self.length) & (z >= 0) & (z <= self.height)
+        return np.where(ok, t, f(np.inf))
+
+    def shade_soa(self, o: NDArray, d: tuple[NDArray, NDArray, NDArray], t: NDArray,
+                  light: NDArray, cfg: RenderConfig) -> tuple[NDArray, NDArray]:
+        """Ambient radiance of hits: one value, the side facing the camera."""
+        n = self.n if (o[:2] - self.a[:2]) @ self.n[:2] > 0 else -self.n
+        val = self.albedo * (cfg.ambient + cfg.light * max(float(n @ light), 0.0))
+        return np.full(t.shape, val, dtype=t.dtype), np.zeros(t.shape, np.int32)
+
+    def surface(self, p: NDArray, d: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        n = _facing(np.broadcast_to(self.n, p.shape).astype(p.dtype), d)
+        return n, _gray(self.albedo, len(p), p.dtype), np.zeros(len(p), np.int16)
+
+
+# --------------------------------------------------------------------------------------------
+# Worlds
+
+
+def _moved_world(world: World, psi: float, x0: float, y0: float) -> World:
+    """The world in a frame turned by ``psi`` about z with its origin at ``(x0, y0)``."""
+
+    def pt(q: tuple[float, ...]) -> tuple[float, float]:
+        x, y = world_to_robot_xy((x0, y0, psi), [q[:2]])[0]
+        return (float(x), float(y))
+
+    return replace(
+        world,
+        boxes=tuple(replace(b, center=pt(b.center), yaw=b.yaw - psi) for b in world.boxes),
+        cylinders=tuple(replace(cy, center=pt(cy.center)) for cy in world.cylinders),
+        walls=tuple(replace(w, start=pt(w.start), end=pt(w.end)) for w in world.walls),
+        target=None if world.target is None else replace(world.target,
+                                                          position=pt(world.target.position)))
+
+
+def _world_obstacles(world: World) -> list[_Obstacle]:
+    """A world's boxes, cylinders, walls and target post, in the order of their surface ids."""
+    obstacles: list[_Obstacle] = []
+    for i, b in enumerate(world.boxes):
+        obstacles.append(_Box(f"box{i}", b.center, b.size, b.yaw, b.albedo))
+    for i, c in enumerate(world.cylinders):
+        obstacles.append(_Cylinder(f"cylinder{i}", c.center, c.radius, c.height, (c.albedo,) * 3))
+    for i, w in enumerate(world.walls):
+        obstacles.append(_Wall(f"wall{i}", w.start, w.end, w.height, w.albedo))
+    if world.target is not None:
+        t = world.target
+        obstacles.append(_Cylinder("target", t.position, t.radius, t.height, t.color))
+    return obstacles
+
+
+def _world_prims(world: World) -> list[_Prim]:
+    """The floor (surface id 0), then the obstacles."""
+    return [_Floor(world.floor_albedo), *_world_obstacles(world)]
+
+
+# --------------------------------------------------------------------------------------------
+# Tracing
+
+
+def _no_cull(i: int) -> None:
+    """Every ray against every primitive."""
+    return None
+
+
+def _grid_cull(rects: list[tuple[int, int, int, int] | None], W: int, H: int) -> _Cull:
+    """Pixel-centre rays (H x W, row-major) inside each primitive's pixel rectangle."""
+    def cull(i: int) -> NDArray[np.int64] | None:
+        r = rects[i]
+        if r is None:
+            return None
+        v0, v1, u0, u1 = r
+        if v1 <= v0 or u1 <= u0:
+            return np.zeros(0, np.int64)
+        if (v0, v1, u0, u1) == (0, H, 0, W):
+            return None
+        return (np.arange(v0, v1)[:, None] * W + np.arange(u0, u1)[None, :]).ravel()
+    return cull
+
+
+def _parent_cull(rects: list[tuple[int, int, int, int] | None], parent: NDArray) -> _Cull:
+    """Sub-sample rays whose pixel ``parent`` (N, 2), ``(u, v)``, is in the rectangle."""
+    def cull(i: int) -> NDArray[np.int64] | None:
+        r = rects[i]
+        if r is None:
+            return None
+        v0, v1, u0, u1 = r
+        m = (parent[:, 1] >= v0) & (parent[:, 1] < v1) & (parent[:, 0] >= u0) & (
+            parent[:, 0] < u1)
+        return np.flatnonzero(m)
+    return cull
+
+
+def _trace(prims: list[_Prim], o: NDArray, d: NDArray, cull: _Cull) -> tuple[NDArray, NDArray]:
+    """Nearest hit of every ray: parameter ``t`` (inf: none) and primitive index (-1: none)."""
+    t_best = np.full(len(d), np.inf, dtype=d.dtype)
+    pid = np.full(len(d), -1, dtype=np.int16)
+    for i, prim in enumerate(prims):
+        idx = cull(i)
+        if idx is None:
+            t = prim.intersect(o, d)
+            better = t < t_best
+            t_best[better] = t[better]
+            pid[better] = i
+        elif idx.size:
+            t = prim.intersect(o, d[idx])
+            better = t < t_best[idx]
+            sel = idx[better]
+            t_best[sel] = t[better]
+            pid[sel] = i
+    return t_best, pid
+
+
+def cast_rays(world: World, origin: NDArray, dirs: NDArray) -> NDArray[np.float64]:
+    """Distance along rays from one point to the first surface of a world (frame W).
+
+    The same primitives the renderer draws (floor, boxes, cylinders, walls, the target post),
+    without shading: the simulator's exact laser sensor and its line-of-sight tests use it.
+
+    Parameters
+    ----------
+    world : World
+    origin : (3,) float array, metres, frame W
+    dirs : (N, 3) float array, frame W
+        Directions; the result is in units of their length.
+
+    Returns
+    -------
+    (N,) float array
+        Ray parameter of the nearest hit; inf where the ray hits nothing.
+
+    Examples
+    --------
+    >>> from lasercal.scene import Wall
+    >>> world = World(walls=(Wall((2.0, -1.0), (2.0, 1.0), 1.0),))
+    >>> cast_rays(world, np.array([0.0, 0.0, 0.5]), np.array([[1.0, 0, 0], [0, 0, -1.0]]))
+    array([2. , 0.5])
+    """
+    o = np.asarray(origin, dtype=np.float64).reshape(3)
+    d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+    t, _ = _trace(_world_prims(world), o, d, _no_cull)
+    return t.astype(np.float64)
