@@ -56,7 +56,7 @@ def plot_stripe_errors(ax: Axes, det: StripeDetection, truth_uv: NDArray[np.floa
     """Centre error against the truth per scanline, with the reported +-sigma band.
 
     Each centre is compared with the nearest true centre on its scanline; errors beyond
-    ``clip_px`` are drawn at the clip value in red (the outliers the issue counts).
+    ``clip_px`` are drawn at the clip value in red (the outliers the accuracy figures count).
 
     Parameters
     ----------
