@@ -27,7 +27,8 @@ from lasercal.calib.board import detect_board
 from lasercal.camera import Camera
 from lasercal.errors import LasercalWarning
 from lasercal.calib.intrinsics import calibrate_intrinsics
-from lasercal.calib.laser import StripeImage, calibrate_laser, stripe_board_poses
+from lasercal.calib.laser import StripeImage, calibrate_laser
+from lasercal.calib.stripe_points import stripe_board_poses
 from lasercal.laser_plane import LaserPlane
 from lasercal.sim.render import Renderer
 from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser
@@ -131,14 +132,14 @@ def run_seed(seed: int, case: str, n_poses: int, e2e: bool) -> dict[str, float]:
         out[pre + "tilt_err_deg"] = float(np.degrees(p.tilt - truth.tilt))
         out[pre + "baseline_err_mm"] = float((p.baseline - truth.baseline) * 1e3)
         out[pre + "roll_err_deg"] = float(np.degrees(p.roll - truth.roll))
-        out[pre + "roll_deg"] = q["roll_deg"]
-        out[pre + "sig_normal_deg"] = q["std"]["normal_deg"]
-        out[pre + "sig_tilt_deg"] = q["std"]["tilt_deg"]
-        out[pre + "sig_baseline_mm"] = q["std"]["baseline_m"] * 1e3
-        out[pre + "sig_roll_deg"] = q["std"]["roll_deg"]
-        out[pre + "loo_miss_px"] = q["loo_miss_px"]
-        out[pre + "loo_miss_mm"] = q["loo_miss_mm"]
-        out[pre + "rms_px"] = q["rms_px"]
+        out[pre + "roll_deg"] = q.roll_deg
+        out[pre + "sig_normal_deg"] = q.std.normal_deg
+        out[pre + "sig_tilt_deg"] = q.std.tilt_deg
+        out[pre + "sig_baseline_mm"] = q.std.baseline_m * 1e3
+        out[pre + "sig_roll_deg"] = q.std.roll_deg
+        out[pre + "loo_miss_px"] = q.loo_miss_px
+        out[pre + "loo_miss_mm"] = q.loo_miss_mm
+        out[pre + "rms_px"] = q.rms_px
         out[pre + "n_poses_used"] = cal.n_poses_used
         out.update({pre + k: v for k, v in depth_errors(c, p, renderer, truth).items()})
     return out
@@ -146,7 +147,8 @@ def run_seed(seed: int, case: str, n_poses: int, e2e: bool) -> dict[str, float]:
 
 def analytic_seed(seed: int, n_poses: int, noise_px: float) -> dict[str, float]:
     """Analytic projection (no renderer): corners and stripe rows with Gaussian pixel noise."""
-    from lasercal.calib.laser import StripeObservation, calibrate_laser_observations
+    from lasercal.calib.laser import calibrate_laser_observations
+    from lasercal.calib.stripe_points import StripeObservation
 
     cam = Camera(K=np.array([[600.0, 0, 322.0], [0, 600.0, 238.0], [0, 0, 1]]),
                  dist=[-0.2, 0.05, 0, 0, 0], width=640, height=480)
@@ -178,11 +180,11 @@ def analytic_seed(seed: int, n_poses: int, noise_px: float) -> dict[str, float]:
     ang = float(np.degrees(np.arccos(min(1.0, n_est @ truth.n))))
     return {"seed": seed, "true_normal_err_deg": ang,
             "true_offset_err_mm": float(((p.k if p.n[1] < 0 else -p.k) - truth.k) * 1e3),
-            "true_sig_normal_deg": q["std"]["normal_deg"], "true_loo_miss_px": q["loo_miss_px"],
+            "true_sig_normal_deg": q.std.normal_deg, "true_loo_miss_px": q.loo_miss_px,
             "true_tilt_err_deg": float(np.degrees(p.tilt - truth.tilt)),
             "true_baseline_err_mm": float((p.baseline - truth.baseline) * 1e3),
-            "true_sig_tilt_deg": q["std"]["tilt_deg"],
-            "true_sig_baseline_mm": q["std"]["baseline_m"] * 1e3}
+            "true_sig_tilt_deg": q.std.tilt_deg,
+            "true_sig_baseline_mm": q.std.baseline_m * 1e3}
 
 
 def summarise(rows: list[dict[str, float]], label: str) -> dict[str, float]:

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lasercal.camera import Camera
 from lasercal.errors import ConfigError, InputImageError
+from lasercal.frames import T_from_rvec_tvec
 from lasercal.scene import Checkerboard
 
 __all__ = [
@@ -322,8 +323,10 @@ def _solve(obj: list[NDArray], img: list[NDArray], size: tuple[int, int],
         size, None, None, flags=config.flags, criteria=_CRITERIA)
     dist = dist.ravel()
     dist = dist[:8] if config.rational else dist[:5]
-    cam = Camera(K=K, dist=dist, width=size[0], height=size[1])
-    res = [i - cv2.projectPoints(o, r, t, cam.K, cam.dist)[0].reshape(-1, 2)
+    cam = Camera(K=np.asarray(K, dtype=np.float64), dist=np.asarray(dist, dtype=np.float64),
+                 width=size[0], height=size[1])
+    res = [np.asarray(i - cv2.projectPoints(o, r, t, cam.K, cam.dist)[0].reshape(-1, 2),
+                      dtype=np.float64)
            for o, i, r, t in zip(obj, img, rvecs, tvecs, strict=True)]
     return _Solve(cam, [np.ravel(r) for r in rvecs], [np.ravel(t) for t in tvecs], res)
 
@@ -344,13 +347,6 @@ def _intrinsics_cov(obj: list[NDArray], sol: _Solve, config: IntrinsicsConfig) -
     dof = n_obs - n_free - 6 * len(obj)
     sigma2 = sq / max(dof, 1)
     return sigma2 * np.linalg.pinv(U)
-
-
-def _pose(rvec: NDArray, tvec: NDArray) -> NDArray[np.float64]:
-    T = np.eye(4)
-    T[:3, :3] = cv2.Rodrigues(rvec)[0]
-    T[:3, 3] = tvec
-    return T
 
 
 def calibrate_intrinsics(
@@ -472,7 +468,7 @@ def _finish(sol: _Solve, obj: list[NDArray], idx: NDArray, img: list[NDArray],
     used = [img[i][keep_corner[i]] for i in idx]
     res = sol.residuals
     sq = np.concatenate([np.sum(r**2, axis=1) for r in res])
-    T = np.array([_pose(r, t) for r, t in zip(sol.rvecs, sol.tvecs, strict=True)])
+    T = np.array([T_from_rvec_tvec(r, t) for r, t in zip(sol.rvecs, sol.tvecs, strict=True)])
     cov = _intrinsics_cov(obj, sol, config)
     cv, cv_expected = _cross_validate(obj, used, image_size, config)
     coverage = _coverage(used, image_size, config.cells)

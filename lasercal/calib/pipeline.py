@@ -20,7 +20,7 @@ import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import cv2
 import numpy as np
@@ -35,6 +35,10 @@ from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
 
+if TYPE_CHECKING:
+    from lasercal.calib.known_distance import KnownDistanceFit
+    from lasercal.calib.laser import LaserCalibConfig, LaserCalibration
+
 __all__ = [
     "CORNER_CACHE_NAME",
     "CalibrationRun",
@@ -47,7 +51,7 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-#: File name of the corner cache (in the report folder, else beside the images).
+#: File name of the corner cache in the report folder (without one: the user cache folder).
 CORNER_CACHE_NAME = ".lasercal-corners.npz"
 
 Progress = Callable[[Iterable[Any], int], Iterable[Any]]
@@ -98,7 +102,7 @@ class CalibrationRun:
     rig: Rig | None
     intrinsics: IntrinsicsResult | None
     views: DetectedViews | None
-    laser: Any = None
+    laser: LaserCalibration | KnownDistanceFit | None = None
     summary: dict[str, Any] = field(default_factory=dict)
 
 
@@ -163,9 +167,10 @@ def _save_cache(path: Path | None, entries: dict[str, NDArray[np.float64]]) -> N
     if path is None:
         return
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **entries)
-    except OSError as err:  # a read-only image folder: no cache, not an error
+            np.savez_compressed(fh, allow_pickle=False, **entries)
+    except OSError as err:  # an unwritable cache folder: no cache, not an error
         _log.debug("corner cache %s not written: %s", path, err)
 
 
@@ -243,7 +248,7 @@ def detect_views(
         n_cached += hit
         if s is not None and size is None:
             size, first = s, str(path)
-        elif s is not None and s != size:
+        elif s is not None and size is not None and s != size:
             raise InputImageError(
                 f"{path}: image is {s[0]}x{s[1]} but {first} is {size[0]}x{size[1]}; all views "
                 "must come from one camera at one resolution")
@@ -307,12 +312,26 @@ def _image_paths(spec: PathSpec) -> list[Path]:
 
 def _cache_location(cache: Path | Literal["auto"] | None, report: Path | None,
                     paths: Sequence[Path]) -> Path | None:
+    """The corner cache file: as given, else in the report folder, else in the user cache folder.
+
+    Never beside the inputs (a data folder is not ours to write into). In the user cache folder
+    each set of input folders gets its own file, so two data sets do not share (and keep
+    rewriting) one cache.
+    """
     if cache != "auto":
         return cache
     if report is not None:
         return Path(report) / CORNER_CACHE_NAME
-    folder = paths[0].parent
-    return folder / CORNER_CACHE_NAME if os.access(folder, os.W_OK) else None
+    folders = "\n".join(sorted({str(Path(p).resolve().parent) for p in paths}))
+    key = hashlib.sha1(folders.encode(), usedforsecurity=False).hexdigest()[:16]
+    return _user_cache_dir() / f"corners-{key}.npz"
+
+
+def _user_cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/lasercal``; an unset or relative ``XDG_CACHE_HOME`` means ``~/.cache``."""
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    root = Path(base) if os.path.isabs(base) else Path.home() / ".cache"
+    return root / "lasercal"
 
 
 def _calibrate_camera(spec: PathSpec, board: Checkerboard, *, board_config: BoardConfig | None,
@@ -350,7 +369,7 @@ def run_calibration(
     cache: str | os.PathLike[str] | Literal["auto"] | None = "auto",
     board_config: BoardConfig | None = None,
     intrinsics_config: IntrinsicsConfig | None = None,
-    laser_config: Any = None,
+    laser_config: LaserCalibConfig | None = None,
     progress: Progress | None = None,
     mount: Mount | None = None,
     rng: int | np.random.Generator | None = 0,
@@ -373,7 +392,9 @@ def run_calibration(
     report : path, optional
         Folder for the report (written by :func:`write_report`) and the corner cache.
     cache : path, "auto" or None
-        Corner cache file; ``"auto"``: in ``report``, else beside the images when writable.
+        Corner cache file; ``"auto"``: in ``report``, else in the user cache folder
+        (``$XDG_CACHE_HOME/lasercal/``, by default ``~/.cache/lasercal/``), one file per set of
+        input folders; never beside the images. None: no cache.
     board_config, intrinsics_config : optional
         Detector and solver settings.
     laser_config : LaserCalibConfig, optional
@@ -429,21 +450,21 @@ def run_calibration(
 
 def _calibrate_laser(cam: Camera | None, intr: IntrinsicsResult | None, board: Checkerboard,
                      stripes: PathSpec | None, known: str | os.PathLike[str] | None,
-                     config: Any, rng: int | np.random.Generator | None) -> Any:
+                     config: LaserCalibConfig | None, rng: int | np.random.Generator | None
+                     ) -> LaserCalibration | KnownDistanceFit | None:
     if stripes is not None and known is not None:
         raise InputImageError("--stripes and --known-distances both given; choose one laser "
                               "calibration")
     if stripes is not None:
         if cam is None:
             raise InputImageError("--stripes needs intrinsics: add --checkerboard or --camera")
-        from lasercal.calib import laser as laser_calibration
+        from lasercal.calib.laser import LaserCalibConfig, calibrate_laser
 
-        kwargs: dict[str, Any] = {} if config is None else {"config": config}
-        if intr is not None:
-            # Intrinsics fitted in this run: their uncertainty widens the plane's (a cy error
-            # moves the tilt almost one for one).
-            kwargs.update(intrinsics_cov=intr.cov, intrinsics_names=intr.param_names)
-        return laser_calibration.calibrate_laser(stripes, cam, board, rng=rng, **kwargs)
+        # Intrinsics fitted in this run: their uncertainty widens the plane's (a cy error moves
+        # the tilt almost one for one).
+        return calibrate_laser(stripes, cam, board, config=config or LaserCalibConfig(), rng=rng,
+                               intrinsics_cov=None if intr is None else intr.cov,
+                               intrinsics_names=None if intr is None else intr.param_names)
     if known is not None:
         from lasercal.calib import known_distance
 
@@ -452,16 +473,15 @@ def _calibrate_laser(cam: Camera | None, intr: IntrinsicsResult | None, board: C
 
 
 def _build_rig(base: Rig | None, intr: IntrinsicsResult | None, views: DetectedViews | None,
-               laser: Any, cam: Camera | None, checkerboard: Any, stripes: Any, known: Any
-               ) -> Rig | None:
+               laser: LaserCalibration | KnownDistanceFit | None, cam: Camera | None,
+               checkerboard: PathSpec | None, stripes: PathSpec | None,
+               known: str | os.PathLike[str] | None) -> Rig | None:
     if cam is None:
         if laser is not None:
             warnings.warn("no intrinsics (--checkerboard or --camera): the known-distance fit "
                           "is the image-row model only and no rig file is written",
                           LasercalWarning, stacklevel=3)
         return None
-    plane = getattr(laser, "plane", None)
-    cov = getattr(laser, "cov", None)
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -480,12 +500,28 @@ def _build_rig(base: Rig | None, intr: IntrinsicsResult | None, views: DetectedV
         kw["camera_quality"] = {**intr.quality_dict(), "skipped_images": [
             {"file": Path(f).name, "reason": r} for f, r in (views.skipped if views else ())]}
     if laser is not None:
-        kw.update(laser=plane, laser_cov=cov if plane is not None else None,
-                  laser_quality=dict(getattr(laser, "quality", {})))
+        kw.update(laser=laser.plane, laser_cov=laser.cov if laser.plane is not None else None,
+                  laser_quality=_laser_quality(laser))
     return Rig(**kw)
 
 
-def _spec_text(spec: Any) -> Any:
+def _laser_quality(laser: LaserCalibration | KnownDistanceFit) -> dict[str, Any]:
+    """The laser result's JSON-able figures (a known-distance fit keeps them as a dict)."""
+    q = laser.quality
+    return dict(q) if isinstance(q, dict) else q.as_dict()
+
+
+def _stripe_calibration(laser: LaserCalibration | KnownDistanceFit | None
+                        ) -> LaserCalibration | None:
+    """The laser result if it came from stripe images (not from known distances)."""
+    if laser is None:
+        return None
+    from lasercal.calib.known_distance import KnownDistanceFit
+
+    return None if isinstance(laser, KnownDistanceFit) else laser
+
+
+def _spec_text(spec: PathSpec | None) -> str | list[str] | None:
     if spec is None:
         return None
     if isinstance(spec, (str, os.PathLike)):
@@ -493,8 +529,9 @@ def _spec_text(spec: Any) -> Any:
     return [str(s) for s in spec]
 
 
-def _summary(intr: IntrinsicsResult | None, views: DetectedViews | None, laser: Any,
-             base: Rig | None) -> dict[str, Any]:
+def _summary(intr: IntrinsicsResult | None, views: DetectedViews | None,
+             laser: LaserCalibration | KnownDistanceFit | None, base: Rig | None
+             ) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if intr is not None:
         out["camera"] = intr.quality_dict()
@@ -506,8 +543,9 @@ def _summary(intr: IntrinsicsResult | None, views: DetectedViews | None, laser: 
     elif base is not None:
         out["camera"] = {"reused": True, "rms_px": base.camera_quality.get("rms_px")}
     if laser is not None:
-        out["laser"] = dict(getattr(laser, "quality", {}))
-        out["laser"]["skipped"] = [list(s) for s in getattr(laser, "skipped", [])]
+        stripes = _stripe_calibration(laser)
+        out["laser"] = _laser_quality(laser)
+        out["laser"]["skipped"] = [list(s) for s in (stripes.skipped if stripes else [])]
     return out
 
 
@@ -546,8 +584,9 @@ def write_report(result: CalibrationRun, folder: str | os.PathLike[str]) -> list
         atomic_write_text(written[0], json.dumps(result.summary, indent=2, default=_jsonable))
         if result.intrinsics is not None:
             written += _write_figures(result.intrinsics, folder)
-        if hasattr(result.laser, "residual_px"):
-            written += _write_laser_figures(result.laser, folder)
+        stripes = _stripe_calibration(result.laser)
+        if stripes is not None:
+            written += _write_laser_figures(stripes, folder)
     except OSError as err:
         raise InputImageError(f"{folder}: cannot write the report ({err.strerror})") from None
     return written
@@ -571,7 +610,7 @@ def _write_figures(intr: IntrinsicsResult, folder: Path) -> list[Path]:
                                         ("coverage.png", plots.plot_coverage, (8, 6))))
 
 
-def _write_laser_figures(laser: Any, folder: Path) -> list[Path]:
+def _write_laser_figures(laser: LaserCalibration, folder: Path) -> list[Path]:
     from lasercal.plots import laser as plots
 
     return _save_figures(laser, folder,
@@ -579,8 +618,8 @@ def _write_laser_figures(laser: Any, folder: Path) -> list[Path]:
                           ("laser_loo_miss.png", plots.plot_loo_miss, (7, 4))))
 
 
-def _save_figures(result: Any, folder: Path, figures: Iterable[tuple[str, Callable[..., Any],
-                                                                     tuple[int, int]]]
+def _save_figures(result: IntrinsicsResult | LaserCalibration, folder: Path,
+                  figures: Iterable[tuple[str, Callable[..., Any], tuple[int, int]]]
                   ) -> list[Path]:
     import matplotlib
 

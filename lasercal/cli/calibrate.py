@@ -44,8 +44,9 @@ def calibrate(
         "--reject/--no-reject", help="Drop outlier corners and views (each one reported).")
     ] = True,
     cache: Annotated[bool, typer.Option(
-        "--cache/--no-cache", help="Cache detected corners (in --report, else beside the "
-        "images) so a re-run with other solver options does not detect again.")] = True,
+        "--cache/--no-cache", help="Cache detected corners (in --report, else in the user cache "
+        "folder, ~/.cache/lasercal) so a re-run with other solver options does not detect "
+        "again.")] = True,
     mount_height: Annotated[float | None, typer.Option(
         min=0.0, help="Camera height above the floor, metres (measured on the robot; "
         "default 0.25, or the --camera rig's).")] = None,
@@ -86,6 +87,7 @@ def calibrate(
                 board=calibration.parse_board(board, square), checkerboard=checkerboard,
                 camera=camera, stripes=stripes, known_distances=known_distances, report=report,
                 cache="auto" if cache else None,
+                # detector is one of auto, classic, sb (checked above); mypy sees a str
                 board_config=BoardConfig(detector=detector),  # type: ignore[arg-type]
                 intrinsics_config=IntrinsicsConfig(fix_k3=not free_k3, rational=rational,
                                                    reject_outliers=reject),

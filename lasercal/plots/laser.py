@@ -46,8 +46,8 @@ def plot_stripe_residuals(ax: Axes, result: LaserCalibration) -> Axes:
     q = result.quality
     ax.set_xlabel("depth z (m)")
     ax.set_ylabel("stripe residual (px)")
-    ax.set_title(f"stripe residuals: RMS {q['rms_px']:.3f} px, {q['rms_mm']:.3f} mm "
-                 f"({q['n_poses']} poses)")
+    ax.set_title(f"stripe residuals: RMS {q.rms_px:.3f} px, {q.rms_mm:.3f} mm "
+                 f"({q.n_poses} poses)")
     if len(result.pose_names) <= 12:
         ax.legend(fontsize=6, markerscale=3, loc="best")
     return ax
@@ -65,13 +65,13 @@ def plot_loo_miss(ax: Axes, result: LaserCalibration) -> Axes:
     -------
     Axes
     """
-    per = result.quality["per_pose"]
-    miss = np.array([p["loo_miss_px"] for p in per])
+    q = result.quality
+    miss = np.array([p.loo_miss_px for p in q.per_pose])
     x = np.arange(len(miss))
     ax.bar(x, miss, color="tab:orange")
-    ax.axhline(result.quality["loo_miss_px"], color="tab:red", lw=1,
-               label=f"RMS {result.quality['loo_miss_px']:.3f} px")
-    ax.set_xticks(x, [Path(p["file"]).name for p in per], rotation=60, ha="right", fontsize=7)
+    ax.axhline(q.loo_miss_px, color="tab:red", lw=1, label=f"RMS {q.loo_miss_px:.3f} px")
+    ax.set_xticks(x, [Path(p.file).name for p in q.per_pose], rotation=60, ha="right",
+                  fontsize=7)
     ax.set_ylabel("leave-one-out miss (px)")
     ax.set_title("stripe predicted from the other poses")
     ax.legend(loc="upper right", fontsize=8)

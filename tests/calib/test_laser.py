@@ -1,9 +1,8 @@
-"""Tests of lasercal.calib.laser: plane fit, refusals, leave-one-out, images end to end."""
+"""Tests of lasercal.calib.laser: the pipeline from observations or images to a LaserCalibration."""
 
 from __future__ import annotations
 
 import json
-import warnings
 from dataclasses import replace
 
 import cv2
@@ -12,121 +11,19 @@ import pytest
 
 from lasercal.calib.board import detect_board
 from lasercal.calib.laser import (
-    LaserCalibConfig,
     StripeImage,
-    StripeObservation,
     calibrate_laser,
     calibrate_laser_observations,
-    check_plane_geometry,
-    corners_clear_of_stripe,
-    fit_laser_plane,
-    stripe_board_poses,
-    stripe_points_on_board,
 )
+from lasercal.calib.stripe_points import corners_clear_of_stripe, stripe_board_poses
 from lasercal.camera import Camera
-from lasercal.errors import DegenerateGeometryError, InputImageError, LasercalWarning
+from lasercal.errors import InputImageError, LasercalWarning
 from lasercal.laser_plane import LaserPlane
 from lasercal.scene import Checkerboard
 from lasercal.sensing.stripe import detect_stripe
 from lasercal.sim.render import Renderer
 from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser
-
-BOARD = Checkerboard()
-CAM = Camera(K=np.array([[600.0, 0, 322.0], [0, 600.0, 238.0], [0, 0, 1]]),
-             dist=[-0.2, 0.05, 0, 0, 0], width=640, height=480)
-
-
-def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(min(1.0, abs(float(a @ b))))))
-
-
-def stripe_line_uv(camera: Camera, plane: LaserPlane, T: np.ndarray, board: Checkerboard,
-                   rng: np.random.Generator, noise_px: float) -> np.ndarray:
-    """Centres of the board/sheet line at integer columns (analytic projection), with row noise."""
-    b, c = T[:3, 2], T[:3, 2] @ T[:3, 3]
-    d = np.cross(plane.n, b)
-    d /= np.linalg.norm(d)
-    p0 = np.linalg.solve(np.stack([plane.n, b, d]), [plane.k, c, 0.0])
-    p = p0 + np.linspace(-1.5, 1.5, 15000)[:, None] * d
-    q = (p - T[:3, 3]) @ T[:3, :3]
-    x0, x1, y0, y1 = board.extent_board()
-    p = p[(q[:, 0] > x0) & (q[:, 0] < x1) & (q[:, 1] > y0) & (q[:, 1] < y1)]
-    uv = camera.project(p)
-    uv = uv[np.argsort(uv[:, 0])]
-    cols = np.arange(np.ceil(uv[0, 0]), np.floor(uv[-1, 0]) + 1)
-    rows = np.interp(cols, uv[:, 0], uv[:, 1])
-    return np.column_stack([cols, rows + rng.normal(0, noise_px, len(cols))])
-
-
-def synthetic_observations(plane: LaserPlane, seed: int, *, n_poses: int = 8,
-                           noise_px: float = 0.1, camera: Camera = CAM,
-                           depth_range_m: tuple[float, float] = (0.35, 0.75)):
-    rng = np.random.default_rng(seed)
-    Ts = stripe_board_poses(camera, plane, BOARD, n_poses=n_poses, depth_range_m=depth_range_m,
-                            rng=rng)
-    obs = []
-    for i, T in enumerate(Ts):
-        X = BOARD.corners_board() @ T[:3, :3].T + T[:3, 3]
-        corners = camera.project(X) + rng.normal(0, noise_px, (len(X), 2))
-        obs.append(StripeObservation(f"pose{i}", corners,
-                                     stripe_line_uv(camera, plane, T, BOARD, rng, noise_px)))
-    return obs, Ts
-
-
-# ---- building blocks ------------------------------------------------------------------------
-
-
-def test_stripe_points_lie_on_board_and_plane():
-    truth = LaserPlane.from_tilt_baseline(np.deg2rad(5.0), 0.06)
-    obs, Ts = synthetic_observations(truth, seed=1, noise_px=0.0)
-    pts = stripe_points_on_board(obs[2].stripe_uv, CAM, BOARD, Ts[2])
-    # noiseless centres (rows interpolated between 0.2 mm samples of the slightly curved image
-    # of the line: ~1e-9 m) back-project onto the sheet, and exactly onto the board plane
-    assert len(pts.p_cam) > 50
-    assert np.max(np.abs(truth.signed_distance(pts.p_cam))) < 1e-7
-    assert np.max(np.abs((pts.p_cam - Ts[2][:3, 3]) @ Ts[2][:3, 2])) < 1e-9
-    # kept centres are on white squares only (default white_only)
-    q = (pts.p_cam - Ts[2][:3, 3]) @ Ts[2][:3, :3]
-    albedo = BOARD.albedo_at(q[:, :2])
-    assert np.all(albedo == BOARD.white)
-
-
-def test_fit_laser_plane_rejects_outliers_and_recovers_rolled_plane():
-    truth = LaserPlane.from_tilt_baseline(np.deg2rad(7.0), 0.05, roll=np.deg2rad(4.0))
-    rng = np.random.default_rng(3)
-    z = np.repeat([0.35, 0.5, 0.65, 0.8], 200)
-    x = rng.uniform(-0.12, 0.12, z.size)
-    y = (truth.k - truth.n[0] * x - truth.n[2] * z) / truth.n[1]
-    p = np.column_stack([x, y, z]) + rng.normal(0, 1e-4, (z.size, 3))
-    bad = rng.random(z.size) < 0.15
-    p[bad, 1] += rng.uniform(0.005, 0.05, bad.sum())  # reflections off the board's edge
-    fit = fit_laser_plane(p, np.repeat(np.arange(4), 200), rng=0)
-    assert not np.any(fit.inlier & bad)
-    # 680 inliers with 0.1 mm noise over a 0.45 m x 0.24 m patch: normal ~1e-3 deg (3 sigma bound)
-    assert angle_deg(fit.plane.n, truth.n) < 0.005
-    assert abs(fit.plane.baseline - 0.05) < 2e-5
-    assert abs(np.rad2deg(fit.plane.roll) - 4.0) < 0.005
-
-
-def test_degenerate_points_on_one_line_are_refused():
-    rng = np.random.default_rng(0)
-    x = rng.uniform(-0.1, 0.1, 300)
-    p = np.column_stack([x, np.full(300, 0.1), np.full(300, 0.5)]) + rng.normal(0, 1e-4, (300, 3))
-    with pytest.raises(DegenerateGeometryError, match="one 3-D line.*different distances"):
-        fit_laser_plane(p, np.repeat([0, 1, 2], 100), rng=0)
-
-
-def test_parallel_boards_at_different_depths_are_fine_but_narrow_depth_warns():
-    rng = np.random.default_rng(1)
-    z = np.repeat([0.5, 0.52, 0.54], 100)
-    x = rng.uniform(-0.1, 0.1, 300)
-    p = np.column_stack([x, 0.06 + z * np.tan(np.deg2rad(5.0)), z])
-    with pytest.warns(LasercalWarning, match="only 40 mm of depth"):
-        spread = check_plane_geometry(p, np.repeat([0, 1, 2], 100))
-    assert spread[1] > 5e-3
-
-
-# ---- the whole calibration on analytic data -------------------------------------------------
+from tests.calib.synthetic_stripes import BOARD, CAM, angle_deg, synthetic_observations
 
 
 @pytest.mark.parametrize(("tilt_deg", "roll_deg"), [(5.0, 0.0), (0.0, 0.0), (6.0, 3.0)])
@@ -138,64 +35,37 @@ def test_calibrate_observations_recovers_plane(tilt_deg, roll_deg):
     # 0.1 px noise, 8 poses: a Monte Carlo of this geometry gives ~0.004 deg and ~0.02 mm (1 sigma)
     assert angle_deg(cal.plane.n, truth.n) < 0.02
     assert abs(cal.plane.baseline - 0.06) < 1e-4
-    assert abs(q["roll_deg"] - roll_deg) < 0.02
-    assert q["n_poses"] == 8 and len(q["per_pose"]) == 8
+    assert abs(q.roll_deg - roll_deg) < 0.02
+    assert q.n_poses == 8 and len(q.per_pose) == 8
     # every residual is pixel noise: RMS near 0.1 px, leave-one-out miss barely larger
-    assert 0.07 < q["rms_px"] < 0.13
-    assert q["loo_miss_px"] < 0.15
-    assert q["orientation"] == "horizontal"
-    assert q["std"]["normal_deg"] > 0 and np.all(np.isfinite(cal.cov))
-    assert json.loads(json.dumps(q))["n_poses"] == 8  # the rig file and the CLI take it as is
+    assert 0.07 < q.rms_px < 0.13
+    assert q.loo_miss_px < 0.15
+    assert q.orientation == "horizontal"
+    assert q.std.normal_deg > 0 and np.all(np.isfinite(cal.cov))
+    assert json.loads(json.dumps(q.as_dict()))["n_poses"] == 8  # the rig file and the CLI
 
 
-@pytest.mark.slow
-def test_reported_sigmas_are_honest_over_seeds():
+def test_quality_as_dict_is_the_rig_files_laser_quality_block():
     truth = LaserPlane.from_tilt_baseline(np.deg2rad(5.0), 0.06)
-    z = []
-    for seed in range(8):
-        obs, _ = synthetic_observations(truth, seed=100 + seed, n_poses=6)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", LasercalWarning)
-            cal = calibrate_laser_observations(obs, CAM, BOARD, rng=seed)
-        s = np.sqrt(np.diag(cal.cov))
-        z.append([(cal.plane.tilt - truth.tilt) / s[0], (cal.plane.baseline - 0.06) / s[1],
-                  angle_deg(cal.plane.n, truth.n) / cal.quality["std"]["normal_deg"]])
-    rms = np.sqrt(np.mean(np.square(z), axis=0))
-    # 8 seeds: the RMS of 8 unit normals lies in 0.5..1.6 with 99% probability
-    assert np.all(rms > 0.5) and np.all(rms < 1.6), rms
-
-
-def test_intrinsics_covariance_is_propagated():
-    truth = LaserPlane.from_tilt_baseline(np.deg2rad(5.0), 0.06)
-    obs, _ = synthetic_observations(truth, seed=9, n_poses=6)
-    cal = calibrate_laser_observations(obs, CAM, BOARD, rng=0, intrinsics_cov=[[1.0]],
-                                       intrinsics_names=["cy"])
-    q = cal.quality
-    # a principal-point row error moves alpha almost one for one: 1 px / 600 px = 0.095 deg
-    assert 0.07 < q["std"]["tilt_deg"] < 0.12
-    assert q["std_given_camera"]["tilt_deg"] < 0.01 and q["std"]["includes_intrinsics"]
-    with pytest.raises(ValueError, match="unknown parameter 'q1'"):
-        calibrate_laser_observations(obs, CAM, BOARD, rng=0, intrinsics_cov=[[1.0]],
-                                     intrinsics_names=["q1"])
-
-
-def test_bent_board_shows_in_leave_one_out_and_warns():
-    truth = LaserPlane.from_tilt_baseline(np.deg2rad(5.0), 0.06)
-    obs, _ = synthetic_observations(truth, seed=5)
-    # pose 3's stripe 1 px off (about 1 mm at 0.5 m: a bent board): within a 3 mm RANSAC
-    # tolerance it stays in, and leave-one-out predicts its stripe from the others 1 px off
-    obs[3] = replace(obs[3], stripe_uv=obs[3].stripe_uv + np.array([0.0, 1.0]))
-    with pytest.warns(LasercalWarning, match="pose3: leave-one-out miss"):
-        cal = calibrate_laser_observations(obs, CAM, BOARD, rng=0,
-                                           config=LaserCalibConfig(inlier_tol_m=3e-3))
-    miss = [p["loo_miss_px"] for p in cal.quality["per_pose"]]
-    assert int(np.argmax(miss)) == 3 and miss[3] > 0.8
-    assert any("pose3: leave-one-out miss" in w for w in cal.quality["warnings"])
-    # with the default 0.5 mm tolerance the pose is dropped as off the others' plane
-    obs[3] = replace(obs[3], stripe_uv=obs[3].stripe_uv + np.array([0.0, 2.0]))
-    with pytest.warns(LasercalWarning, match=r"pose3: stripe \d\.\d mm off the plane"):
-        cal = calibrate_laser_observations(obs, CAM, BOARD, rng=0)
-    assert cal.n_poses_used == 7 and cal.skipped[0][0] == "pose3"
+    obs, _ = synthetic_observations(truth, seed=8, n_poses=5)
+    q = calibrate_laser_observations(obs, CAM, BOARD, rng=0).quality
+    d = q.as_dict()
+    # the keys, in this order, are the rig file's laser_plane.quality block and summary.json's
+    assert list(d) == [
+        "normal", "offset_m", "tilt_deg", "baseline_m", "roll_deg", "std", "jackknife_std",
+        "rms_mm", "max_mm", "rms_px", "sigma_stripe_px", "sigma_corner_px",
+        "stripe_noise_correlation", "pose_stripe_bias_px", "per_pose", "loo_miss_px",
+        "loo_miss_mm", "loo_max_px", "n_poses", "n_points", "depth_range_m", "orientation",
+        "refine", "warnings", "std_given_camera"]
+    assert list(d["std"]) == ["tilt_deg", "baseline_m", "roll_deg", "normal_deg", "what",
+                              "includes_intrinsics"]
+    assert list(d["pose_stripe_bias_px"]) == ["offset_px", "slope_px_per_100px"]
+    assert list(d["per_pose"][0]) == ["file", "n_points", "rms_mm", "rms_px", "loo_miss_px",
+                                      "loo_miss_mm", "depth_m", "corner_rms_px"]
+    assert d["std"]["includes_intrinsics"] is False and d["per_pose"][4]["file"] == "pose4"
+    assert d["jackknife_std"]["roll_deg"] == q.jackknife_std.roll_deg
+    # plain Python all the way down: YAML and JSON take it as it is
+    assert json.loads(json.dumps(d)) == d
 
 
 def test_narrow_depth_range_warning_reaches_quality():
@@ -203,7 +73,7 @@ def test_narrow_depth_range_warning_reaches_quality():
     obs, _ = synthetic_observations(truth, seed=12, n_poses=5, depth_range_m=(0.50, 0.55))
     with pytest.warns(LasercalWarning, match="cover only"):
         cal = calibrate_laser_observations(obs, CAM, BOARD, rng=0)
-    assert any("cover only" in w for w in cal.quality["warnings"])
+    assert any("cover only" in w for w in cal.quality.warnings)
 
 
 def test_bad_poses_are_skipped_and_too_few_is_an_error():
@@ -220,9 +90,6 @@ def test_bad_poses_are_skipped_and_too_few_is_an_error():
     assert "pose0: board not found" in text
     assert "pose1: stripe misses the board" in text
     assert "pose2: board pose rejected" in text
-
-
-# ---- rendered images ------------------------------------------------------------------------
 
 
 @pytest.fixture(scope="module")
@@ -254,7 +121,7 @@ def test_calibrate_laser_from_rendered_twins_and_files(rendered, tmp_path):
     # fast-mode renders (no super-sampling), 6 poses: well inside 0.05 deg and 0.3 mm
     assert angle_deg(cal.plane.n, spec.plane.n) < 0.05
     assert abs(cal.plane.baseline - 0.06) < 3e-4
-    assert cal.quality["loo_miss_px"] < 0.5
+    assert cal.quality.loo_miss_px < 0.5
 
 
 def test_single_images_corners_unmoved_by_stripe_and_plane_recovered(rendered):
@@ -300,10 +167,9 @@ def test_green_vertical_stripe_is_detected_and_reported():
         views.append(StripeImage(f"v{i}", renderer.board_view(spec, board, T, rng=i).image,
                                  renderer.board_view(spec.off(), board, T, rng=9 + i).image))
     cal = calibrate_laser(views, cam, board, rng=0)
-    assert cal.quality["orientation"] == "vertical"
+    assert cal.quality.orientation == "vertical"
     assert angle_deg(cal.plane.n, plane.n) < 0.1
     assert abs(cal.plane.signed_distance([[0.06, 0.0, 0.0]])[0]) < 1e-3
-
 
 
 def test_plots_draw_residuals_and_loo():

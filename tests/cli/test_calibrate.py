@@ -14,6 +14,12 @@ from tests._paths import SHARED_DATA
 DATA = SHARED_DATA
 
 
+@pytest.fixture(autouse=True)
+def _user_cache_in_tmp(tmp_path, monkeypatch):
+    """A run without --report caches corners in $XDG_CACHE_HOME: keep it out of the home."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg-cache"))
+
+
 @pytest.fixture(scope="module")
 def app():
     app = typer.Typer()
