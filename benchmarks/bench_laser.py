@@ -148,29 +148,14 @@ def run_seed(seed: int, case: str, n_poses: int, e2e: bool) -> dict[str, float]:
 def analytic_seed(seed: int, n_poses: int, noise_px: float) -> dict[str, float]:
     """Analytic projection (no renderer): corners and stripe rows with Gaussian pixel noise."""
     from lasercal.calib.laser import calibrate_laser_observations
-    from lasercal.calib.stripe_points import StripeObservation
+    from lasercal.sim.stripe_observations import synthetic_stripe_observations
 
     cam = Camera(K=np.array([[600.0, 0, 322.0], [0, 600.0, 238.0], [0, 0, 1]]),
                  dist=[-0.2, 0.05, 0, 0, 0], width=640, height=480)
     board = Checkerboard()
     truth = paper_laser().plane
-    rng = np.random.default_rng(seed)
-    obs = []
-    for i, T in enumerate(stripe_board_poses(cam, truth, board, n_poses=n_poses, rng=rng)):
-        X = board.corners_board() @ T[:3, :3].T + T[:3, 3]
-        corners = cam.project(X) + rng.normal(0, noise_px, (len(X), 2))
-        b, c = T[:3, 2], T[:3, 2] @ T[:3, 3]
-        d = np.cross(truth.n, b)
-        d /= np.linalg.norm(d)
-        p0 = np.linalg.solve(np.stack([truth.n, b, d]), [truth.k, c, 0.0])
-        p = p0 + np.linspace(-1.5, 1.5, 15000)[:, None] * d
-        q = (p - T[:3, 3]) @ T[:3, :3]
-        x0, x1, y0, y1 = board.extent_board()
-        uv = cam.project(p[(q[:, 0] > x0) & (q[:, 0] < x1) & (q[:, 1] > y0) & (q[:, 1] < y1)])
-        uv = uv[np.argsort(uv[:, 0])]
-        cols = np.arange(np.ceil(uv[0, 0]), np.floor(uv[-1, 0]) + 1)
-        rows = np.interp(cols, uv[:, 0], uv[:, 1]) + rng.normal(0, noise_px, len(cols))
-        obs.append(StripeObservation(f"pose{i}", corners, np.column_stack([cols, rows])))
+    obs, _ = synthetic_stripe_observations(cam, truth, board, n_poses=n_poses, noise_px=noise_px,
+                                           rng=seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LasercalWarning)
         cal = calibrate_laser_observations(obs, cam, board, rng=seed)
