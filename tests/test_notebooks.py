@@ -1,15 +1,16 @@
-"""The example notebooks run top to bottom, draw their figures, and are committed clean.
+"""The example notebooks run top to bottom and draw their figures.
 
-Each notebook is executed with nbclient in a temporary working directory (so nothing it does
-depends on, or writes into, the checkout's cwd) by an ipykernel of the interpreter running the
-tests: ``NATIVE_KERNEL_NAME`` resolves to ipykernel's own spec, whose ``python`` command
-jupyter_client replaces with ``sys.executable``. The wall time of each notebook is printed
-(``pytest -s``) and attached as the ``notebook_seconds`` user property; it is not asserted.
+The notebooks are jupytext percent-format scripts (``notebooks/*.py``): the one source a person
+edits, in Jupyter with jupytext or as plain text. Each is read with jupytext and executed with
+nbclient in a temporary working directory (so nothing it does depends on, or writes into, the
+checkout's cwd) by an ipykernel of the interpreter running the tests: ``NATIVE_KERNEL_NAME``
+resolves to ipykernel's own spec, whose ``python`` command jupyter_client replaces with
+``sys.executable``. The wall time of each notebook is printed (``pytest -s``) and attached as the
+``notebook_seconds`` user property; it is not asserted.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ import pytest
 
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
+jupytext = pytest.importorskip("jupytext")
 pytest.importorskip("ipykernel")
 from jupyter_client.kernelspec import NATIVE_KERNEL_NAME  # noqa: E402
 
@@ -25,9 +27,8 @@ from tests._paths import CALIB_DATA, REPO  # noqa: E402
 
 NB_DIR = REPO / "notebooks"
 DATA = CALIB_DATA
-NOTEBOOKS = sorted(NB_DIR.glob("*.ipynb"))
-EXPECTED = ["01_calibration.ipynb", "02_stripe_detection.ipynb", "03_reconstruction.ipynb",
-            "04_navigation.ipynb"]
+EXPECTED = ["01_calibration.py", "02_stripe_detection.py", "03_reconstruction.py",
+            "04_navigation.py"]
 
 
 def _tree(folder: Path) -> set[tuple[str, int, int]]:
@@ -35,11 +36,10 @@ def _tree(folder: Path) -> set[tuple[str, int, int]]:
             for p in folder.rglob("*") if p.is_file()}
 
 
-def _load_builder():
-    spec = importlib.util.spec_from_file_location("_nb_build", NB_DIR / "_build.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def _without_version(text: str) -> str:
+    # jupytext stamps its own version into the header it writes; that line is no content.
+    return "".join(line for line in text.splitlines(keepends=True)
+                   if not line.lstrip("# ").startswith("jupytext_version:"))
 
 
 def _execute(nb, tmp_path: Path):
@@ -49,29 +49,28 @@ def _execute(nb, tmp_path: Path):
 
 
 def test_all_four_notebooks_exist():
-    assert [p.name for p in NOTEBOOKS] == EXPECTED
+    assert sorted(p.name for p in NB_DIR.glob("*.py")) == EXPECTED
 
 
 @pytest.mark.parametrize("name", EXPECTED)
-def test_committed_notebook_is_clean_and_matches_the_builder(name):
-    """No outputs or execution counts in git, and the file is what _build.py writes."""
+def test_notebook_is_a_canonical_percent_script(name):
+    """Jupyter with jupytext opens it as a notebook, and saving it there rewrites nothing."""
     path = NB_DIR / name
-    nb = nbformat.read(path, as_version=4)
+    text = path.read_text(encoding="utf-8")
+    compile(text, str(path), "exec")  # valid Python: magics are commented out
+    nb = jupytext.reads(text, fmt="py:percent")
     nbformat.validate(nb)
-    for cell in nb.cells:
-        if cell.cell_type == "code":
-            assert cell.outputs == [], f"{name}: a cell has outputs; re-run notebooks/_build.py"
-            assert cell.execution_count is None, f"{name}: execution counts are committed"
-    # Compared cell by cell (not as text): a newer nbformat may serialise differently.
-    built = _load_builder().build(name)
-    assert [(c.cell_type, c.source) for c in nb.cells] == \
-        [(c.cell_type, c.source) for c in built.cells], (
-            f"{name} differs from notebooks/_build.py: edit _build.py and re-run it")
+    meta = nb.metadata
+    assert meta["jupytext"]["text_representation"]["format_name"] == "percent", (
+        f"{name}: no jupytext header naming the percent format")
+    assert meta["kernelspec"]["name"] == "python3"
+    assert _without_version(jupytext.writes(nb, fmt="py:percent")) == _without_version(text), (
+        f"{name} is not in jupytext's own form: run `jupytext --to py:percent {name}` on it")
 
 
 @pytest.mark.parametrize("name", EXPECTED)
 def test_notebook_starts_with_a_markdown_overview(name):
-    nb = nbformat.read(NB_DIR / name, as_version=4)
+    nb = jupytext.read(NB_DIR / name)
     first = nb.cells[0]
     assert first.cell_type == "markdown" and first.source.startswith("# ")
     assert "eq" in first.source, f"{name}: the overview should name the paper's equations"
@@ -90,7 +89,7 @@ def test_kernel_is_the_running_interpreter(tmp_path):
 
 @pytest.mark.parametrize("name", EXPECTED)
 def test_notebook_runs_and_draws(name, tmp_path, record_property):
-    nb = nbformat.read(NB_DIR / name, as_version=4)
+    nb = jupytext.read(NB_DIR / name)
     before = _tree(DATA)
     t0 = time.perf_counter()
     _execute(nb, tmp_path)  # raises CellExecutionError naming the cell on any exception
