@@ -15,9 +15,9 @@ replaces the random worlds' images by the exact laser ray cast, which feeds the 
 to the same planners, in a few minutes. Runs are spread over ``--jobs`` processes.
 
 Both planners keep obstacle returns in the odometry frame over the same horizon (the defaults
-of ``PolicyConfig.memory_*`` and ``DWAConfig.memory_*`` agree); ``--planners
-table1,dwa,dwa-short`` adds DWA with the shorter memory (3 s, 1.2 m) both used before the
-policy's committed detour. Failed runs are listed under each table with what they hit.
+of ``PolicyConfig().memory`` and ``DWAConfig.memory_*`` agree); ``--planners
+table1,dwa,dwa-short`` adds DWA with a shorter memory (90 frames = 3 s, 1.2 m, every 4th
+column). Failed runs are listed under each table with what they hit.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def jitter(world: World, rng: np.random.Generator, amount: float) -> World:
     return replace(world, cylinders=cyl, target=tgt)
 
 
-# "dwa-short": DWA with the 3 s / 1.2 m / every-4th-column memory of the first build
+# "dwa-short": DWA with a 3 s / 1.2 m / every-4th-column memory
 SHORT_MEMORY = DWAConfig(memory_frames=90, memory_range_m=1.2, memory_stride=4)
 
 

@@ -3,7 +3,7 @@
 Both produce ``(omega_L, omega_R)`` in rad/s. A wheel-speed limit is applied by scaling both wheels
 by the same factor, so the ratio of the wheels (the curvature of the path) survives; clipping
 each wheel separately would straighten a turn exactly when it matters
-(``../shared/paper-notes.md``).
+(``docs/paper-errata.md``).
 
 Gains (defaults of :class:`ControlConfig`, for ``b`` = 0.05 m, ``s`` = 0.17 m, 10 rad/s):
 
@@ -179,7 +179,8 @@ def setpoint_command(
     Notes
     -----
     ``e_theta = atan2(y_r, x_r)`` wrapped to (-pi, pi]: a goal on the left (``e_theta > 0``) speeds
-    up the right wheel (paper-notes; ``atan2(x_c, z_c)`` in camera axes would steer away).
+    up the right wheel (``docs/paper-errata.md``; ``atan2(x_c, z_c)`` in camera axes would steer
+    away).
 
     Examples
     --------
@@ -192,7 +193,7 @@ def setpoint_command(
     """
     g = np.asarray(goal_robot, dtype=np.float64).ravel()
     if g.shape != (2,) or not np.all(np.isfinite(g)):
-        raise ConfigError(f"goal_robot: expected (x, y) finite, robot frame, got {goal_robot}")
+        raise ConfigError(f"goal_robot: expected (x, y) finite, robot frame, got {goal_robot!r}")
     if not d_s >= 0:
         raise ConfigError(f"d_s: expected a distance >= 0 metres, got {d_s}")
     if not 0.0 <= speed_scale <= 1.0:

@@ -1,7 +1,7 @@
 """Differential-drive kinematics (paper eq 19, corrected) and exact integration over a step.
 
 The paper's eq 19 has two identical columns, so speed and turn rate would both follow
-``omega_L + omega_R`` (``../shared/paper-notes.md``). lasercal uses the standard differential
+``omega_L + omega_R`` (``docs/paper-errata.md``). lasercal uses the standard differential
 drive: wheel radius ``b``, half axle ``s``, ``v = b (omega_R + omega_L) / 2``,
 ``omega = b (omega_R - omega_L) / (2 s)``, and integrates the unicycle exactly over a step
 (an arc of constant curvature), so a constant command gives the same pose whatever the step.
@@ -65,7 +65,7 @@ def body_velocity(
 
     Notes
     -----
-    Eq 19 as printed is rank 1 (paper-notes, "Kinematics and control"); this is its corrected form.
+    Eq 19 as printed is rank 1 (``docs/paper-errata.md``, "Kinematics"); this is its corrected form.
 
     Examples
     --------
@@ -111,7 +111,7 @@ def integrate_pose(
 
     Notes
     -----
-    ``x' = v cos theta``, ``y' = v sin theta``, ``theta' = omega`` (paper-notes, eq 19). Over a
+    ``x' = v cos theta``, ``y' = v sin theta``, ``theta' = omega`` (eq 19). Over a
     step of constant ``v, omega`` the path is an arc: ``dx = v (sin(theta + omega dt) -
     sin theta) / omega`` and so on, with the straight line as the limit ``omega -> 0``.
 
@@ -122,7 +122,7 @@ def integrate_pose(
     """
     p = np.asarray(pose, dtype=np.float64).ravel()
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ConfigError(f"pose: expected (x, y, theta) finite, got {pose}")
+        raise ConfigError(f"pose: expected (x, y, theta) finite, got {pose!r}")
     if not dt >= 0:
         raise ConfigError(f"dt: expected >= 0 seconds, got {dt}")
     v, w = (float(a) for a in body_velocity(omega_l, omega_r, drive=drive))
@@ -136,8 +136,7 @@ def integrate_pose(
         r = v / w
         x += r * (np.sin(th + dth) - np.sin(th))
         y -= r * (np.cos(th + dth) - np.cos(th))
-    th = _wrap(th + dth)
-    return np.array([x, y, th])
+    return np.array([x, y, _wrap(th + dth)])
 
 
 def dead_reckon(

@@ -8,10 +8,10 @@ of the BARN benchmark (about 85 % success there with a full 2-D lidar).
 
 Here it sees exactly what the Table 1 policy sees: the stripe's per-column scan of one frame
 (``FrameMap.scan_*``). Obstacle returns are points; a column without any return is danger, not
-free space (``../shared/paper-notes.md``), so it becomes a point at ``blind_range_m``. Beyond the
+free space (``docs/paper-errata.md``), so it becomes a point at ``blind_range_m``. Beyond the
 camera's field of view (56 deg) there is no information, so, like the Table 1 policy, DWA is
 given a short memory of the scan's obstacle points in the odometry frame
-(:func:`remember_points`, the same horizon as :class:`lasercal.nav.policy.PolicyConfig`):
+(:func:`remember_points`, the horizon of :class:`lasercal.nav.memory.MemoryConfig`):
 without it, it clips obstacles it has just turned away from.
 """
 
@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lasercal.frames import wrap_angle
 from lasercal.nav.control import WheelCommand, saturate
 from lasercal.nav.kinematics import DriveSpec
 
@@ -58,9 +59,8 @@ class DWAConfig:
     memory_frames, memory_range_m, memory_stride : int, float, int
         Obstacle memory of the closed loop (:func:`remember_points`): frames a return is kept,
         the range beyond which it is dropped, every ``memory_stride``-th scan point. The
-        defaults are the Table 1 policy's horizon (``PolicyConfig``), so that the two planners
-        plan on the same remembered obstacles; 90 frames, 1.2 m and 4 are what both used
-        before the policy's committed detour.
+        defaults are the Table 1 policy's horizon (:class:`lasercal.nav.memory.MemoryConfig`),
+        so that the two planners plan on the same remembered obstacles.
     """
 
     max_speed_m_s: float = 0.4
@@ -261,7 +261,7 @@ def dwa_command(
     end = path[:, -1, :]
     end_th = W * config.horizon_s
     bearing = np.arctan2(goal[1] - end[:, 1], goal[0] - end[:, 0]) - end_th
-    heading = 1.0 - np.abs(np.angle(np.exp(1j * bearing))) / np.pi
+    heading = 1.0 - np.abs(wrap_angle(bearing)) / np.pi
     # Fox et al.'s "dist": free travel along the arc before contact (1 for a free arc).
     reach = max(v_max * config.horizon_s, 1e-9)
     clearance = np.where(np.isfinite(clear.along), np.minimum(clear.along / reach, 1.0), 1.0)

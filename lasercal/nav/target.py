@@ -17,6 +17,7 @@ the image, behind an obstacle) has a bearing but no reliable range: ``foot_visib
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast  # cv2's stubs give no dtype (MatLike)
 
 import cv2
 import numpy as np
@@ -114,10 +115,10 @@ def _mask(image: NDArray[np.uint8], config: TargetConfig) -> NDArray[np.uint8]:
         r = image[..., 0].astype(np.int16)
         ok &= ~((r > image[..., 1]) & (r > image[..., 2]))
     mask = ok.astype(np.uint8)
-    if config.bridge_px > 1:
-        kernel = np.ones((int(config.bridge_px), 1), np.uint8)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
-    return mask
+    if config.bridge_px <= 1:
+        return mask
+    kernel = np.ones((int(config.bridge_px), 1), np.uint8)
+    return cast("NDArray[np.uint8]", cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel))
 
 
 def detect_target(
@@ -164,7 +165,8 @@ def detect_target(
     if image.shape[:2] != (camera.height, camera.width):
         raise InputImageError(f"image: {image.shape[1]}x{image.shape[0]} does not match the "
                               f"camera's {camera.width}x{camera.height}; use these images' rig")
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(_mask(image, config), 8)
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(_mask(image, config),
+                                                                   connectivity=8)
     if n <= 1:
         return None
     best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))

@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from lasercal.frames import robot_to_world_xy
+
 __all__ = ["plot_birdseye", "plot_sim", "plot_world"]
 
 _STAGE_COLORS = {"turn_left": "tab:blue", "turn_right": "tab:orange", "pass_gap": "tab:purple",
@@ -34,10 +36,10 @@ def plot_world(ax: Any, world: Any) -> Any:
     for cyl in world.cylinders:
         ax.add_patch(Circle(cyl.center, cyl.radius, fc="0.7", ec="k", lw=0.8))
     for box in world.boxes:
-        c, s = np.cos(box.yaw), np.sin(box.yaw)
         hx, hy = box.size[0] / 2, box.size[1] / 2
-        corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ [[c, s], [-s, c]]
-        ax.add_patch(Polygon(corners + box.center, closed=True, fc="0.7", ec="k", lw=0.8))
+        corners = robot_to_world_xy((box.center[0], box.center[1], box.yaw),
+                                    [[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+        ax.add_patch(Polygon(corners, closed=True, fc="0.7", ec="k", lw=0.8))
     for wall in world.walls:
         ax.plot([wall.start[0], wall.end[0]], [wall.start[1], wall.end[1]], "k-", lw=2)
     if world.target is not None:

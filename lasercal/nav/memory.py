@@ -1,0 +1,271 @@
+"""What the policy remembers in the odometry frame: obstacle returns, the target, the start heading.
+
+Table 1 of "Real-Time Obstacle Avoidance by Visually Recognizing Laser Patterns" decides from one
+frame, and the camera sees 56 deg: an obstacle the robot has turned away from is gone from the
+frame but not from the floor. So the policy keeps:
+
+- *Obstacle memory*: every obstacle return of the scan, in the odometry frame, one per
+  ``cell_m`` cell (the freshest), forgotten beyond ``range_m``, after ``frames`` frames or after
+  ``travel_m`` of motion (odometry drift grows with the motion, rotation counted at half the
+  width). Returns within the target exclusion radius of the known target are the marker post,
+  not an obstacle, and are not remembered.
+- *Target memory*: the target's position, used while it is out of view (turned away, or too
+  close for the camera to see its foot).
+- *Pre-determined direction*: Table 1's "continue along the current or a pre-determined
+  direction" is the heading the robot started with (odometry); it is the goal while no target
+  is known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lasercal.errors import ConfigError
+from lasercal.frames import robot_to_world_xy, world_to_robot_xy, wrap_angle
+
+__all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "points_in_robot", "target_in_robot",
+           "update_memory"]
+
+
+@dataclass(frozen=True)
+class MemoryConfig:
+    """Horizon of the obstacle memory (module docstring).
+
+    Parameters
+    ----------
+    frames : int
+        Frames an obstacle return is remembered at most.
+    travel_m : float
+        Motion (path length plus half the width times the rotation) after which a remembered
+        point is forgotten: odometry drift grows with it.
+    stride : int
+        Keep every ``stride``-th obstacle column of the scan.
+    range_m : float
+        Remembered points farther than this from the robot are forgotten.
+    cell_m : float
+        One remembered point (the freshest) per square cell of this side (0: every point).
+    """
+
+    frames: int = 900
+    travel_m: float = 4.0
+    stride: int = 1
+    range_m: float = 1.5
+    cell_m: float = 0.03
+
+
+@dataclass(frozen=True)
+class MemoryState:
+    """The memory between frames (start with ``MemoryState()``).
+
+    Parameters
+    ----------
+    xy : (M, 2) float array
+        Remembered obstacle returns, odometry frame, metres (treat as read-only).
+    age : (M,) int array
+        Frames since each was seen.
+    seen_travel_m : (M,) float array
+        ``travel_m`` when each was seen.
+    travel_m : float
+        Motion so far (path length plus half the width times the rotation), metres.
+    last_pose : (3,) tuple or None
+        The previous frame's odometry pose.
+    view_rad : (2,) tuple
+        Bearings of the field of view's edges in the last frame (right, left), radians.
+    target_odom : (2,) tuple or None
+        Last known target position in the odometry frame, metres.
+    heading_odom : float or None
+        The pre-determined direction (odometry heading at the first frame, radians).
+    """
+
+    xy: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    age: NDArray[np.int_] = field(default_factory=lambda: np.zeros(0, np.int_), repr=False)
+    seen_travel_m: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
+    travel_m: float = 0.0
+    last_pose: tuple[float, float, float] | None = None
+    view_rad: tuple[float, float] = (0.0, 0.0)
+    target_odom: tuple[float, float] | None = None
+    heading_odom: float | None = None
+
+
+def update_memory(
+    state: MemoryState,
+    frame_map: Any | None,
+    target_robot: ArrayLike | None,
+    odom_pose: ArrayLike,
+    *,
+    robot_width_m: float,
+    target_exclusion_m: float,
+    config: MemoryConfig = MemoryConfig(),
+) -> MemoryState:
+    """The memory after one frame: start heading, target, obstacle returns aged and added.
+
+    Parameters
+    ----------
+    state : MemoryState
+        The previous frame's memory.
+    frame_map : lasercal.sensing.localmap.FrameMap or None
+        This frame's local map (None: nothing seen, the memory only ages).
+    target_robot : (2,) float array or None
+        The target's floor position in the robot frame if seen this frame.
+    odom_pose : (3,) float array
+        Dead-reckoned pose ``(x, y, theta)`` of this frame.
+    robot_width_m : float
+        Robot width: rotation counts as motion at half the width.
+    target_exclusion_m : float
+        Returns this close to the known target are the target itself, not remembered.
+    config : MemoryConfig
+
+    Returns
+    -------
+    MemoryState
+
+    Raises
+    ------
+    ConfigError
+        If ``odom_pose`` is not three finite numbers or ``target_robot`` not two.
+
+    Examples
+    --------
+    >>> m = update_memory(MemoryState(), None, (2.0, 0.0), (1.0, 0.0, np.pi / 2),
+    ...                   robot_width_m=0.4, target_exclusion_m=0.3)
+    >>> np.round(m.target_odom, 12).tolist(), m.heading_odom
+    ([1.0, 2.0], 1.5707963267948966)
+    """
+    pose = np.asarray(odom_pose, dtype=np.float64).ravel()
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ConfigError(f"odom_pose: expected (x, y, theta) finite, got {odom_pose!r}")
+    if state.heading_odom is None:
+        state = replace(state, heading_odom=float(pose[2]))
+    state = _remember_target(state, target_robot, pose)
+    goal = target_in_robot(state, pose)
+    return _remember_obstacles(state, frame_map, pose, goal, robot_width_m=robot_width_m,
+                               target_exclusion_m=target_exclusion_m, config=config)
+
+
+def _remember_target(
+    state: MemoryState, target_robot: ArrayLike | None, pose: NDArray[np.float64]
+) -> MemoryState:
+    if target_robot is None:
+        return state
+    t = np.asarray(target_robot, dtype=np.float64).ravel()
+    if t.shape != (2,) or not np.all(np.isfinite(t)):
+        raise ConfigError(f"target_robot: expected (x, y) finite or None, got {target_robot!r}")
+    xy = robot_to_world_xy(pose, t)[0]
+    return replace(state, target_odom=(float(xy[0]), float(xy[1])))
+
+
+def _remember_obstacles(
+    state: MemoryState, frame_map: Any | None, pose: NDArray[np.float64],
+    goal: tuple[float, float] | None, *, robot_width_m: float, target_exclusion_m: float,
+    config: MemoryConfig,
+) -> MemoryState:
+    travel = state.travel_m
+    if state.last_pose is not None:   # odometry drift grows with the motion, not the time
+        last = np.asarray(state.last_pose)
+        travel += float(np.hypot(*(pose[:2] - last[:2])) + robot_width_m / 2 * abs(
+            wrap_angle(pose[2] - last[2])))
+    xy, age, seen = state.xy, state.age + 1, state.seen_travel_m
+    keep = (age < config.frames) & (travel - seen < config.travel_m) & (
+        np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1]) < config.range_m)
+    xy, age, seen = xy[keep], age[keep], seen[keep]
+    view = state.view_rad
+    if frame_map is not None and len(frame_map.scan_bearing_rad):
+        b = np.asarray(frame_map.scan_bearing_rad, float)
+        view = (float(b.min()), float(b.max()))
+    if frame_map is not None:
+        new = _scan_obstacles(frame_map, config.stride)
+        if goal is not None:  # the target post is no obstacle
+            new = new[np.hypot(new[:, 0] - goal[0], new[:, 1] - goal[1]) > target_exclusion_m]
+        new = robot_to_world_xy(pose, new)
+        xy = np.concatenate([new, xy])
+        age = np.concatenate([np.zeros(len(new), np.int_), age])
+        seen = np.concatenate([np.full(len(new), travel), seen])
+    if config.cell_m > 0 and len(xy):  # one point per cell, the freshest (first)
+        _, first = np.unique(np.floor(xy / config.cell_m).astype(np.int64), axis=0,
+                             return_index=True)
+        first.sort()
+        xy, age, seen = xy[first], age[first], seen[first]
+    return replace(state, xy=xy, age=age, seen_travel_m=seen, view_rad=view, travel_m=travel,
+                   last_pose=(float(pose[0]), float(pose[1]), float(pose[2])))
+
+
+def _scan_obstacles(frame_map: Any, stride: int) -> NDArray[np.float64]:
+    """Every ``stride``-th obstacle return of the scan, robot frame (N, 2), metres."""
+    obst = np.asarray(frame_map.scan_hit, bool) & ~np.asarray(frame_map.scan_floor, bool)
+    idx = np.flatnonzero(obst)[::max(1, stride)]
+    r = np.asarray(frame_map.scan_range_m, float)[idx]
+    b = np.asarray(frame_map.scan_bearing_rad, float)[idx]
+    return np.column_stack([r * np.cos(b), r * np.sin(b)])
+
+
+def target_in_robot(state: MemoryState, odom_pose: ArrayLike) -> tuple[float, float] | None:
+    """The remembered target in the robot frame, metres (None while no target was seen).
+
+    Parameters
+    ----------
+    state : MemoryState
+    odom_pose : (3,) float array
+        This frame's odometry pose ``(x, y, theta)``.
+
+    Returns
+    -------
+    (2,) tuple or None
+    """
+    if state.target_odom is None:
+        return None
+    xy = world_to_robot_xy(odom_pose, state.target_odom)[0]
+    return float(xy[0]), float(xy[1])
+
+
+def points_in_robot(
+    state: MemoryState, odom_pose: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Remembered obstacle returns in the robot frame (this frame's included) and which are unseen.
+
+    Parameters
+    ----------
+    state : MemoryState
+        The memory after this frame's :func:`update_memory`.
+    odom_pose : (3,) float array
+        This frame's odometry pose ``(x, y, theta)``.
+
+    Returns
+    -------
+    pts : (M, 2) float array
+        Robot frame, metres.
+    unseen : (M,) bool array
+        True for points outside this frame's field of view (remembered, not seen now).
+    """
+    pts = world_to_robot_xy(odom_pose, state.xy)
+    lo, hi = state.view_rad
+    bearing = np.arctan2(pts[:, 1], pts[:, 0])
+    return pts, (bearing < lo) | (bearing > hi)
+
+
+def goal_bearing(state: MemoryState, goal: tuple[float, float] | None,
+                 odom_pose: ArrayLike) -> tuple[float, float]:
+    """Bearing (robot frame, radians) and distance (metres) of the goal.
+
+    The goal is the target when one is known, else the pre-determined direction (the start
+    heading, at infinite distance).
+
+    Parameters
+    ----------
+    state : MemoryState
+    goal : (2,) tuple or None
+        The target in the robot frame (:func:`target_in_robot`).
+    odom_pose : (3,) float array
+        This frame's odometry pose ``(x, y, theta)``.
+
+    Returns
+    -------
+    bearing, distance : float
+    """
+    if goal is not None:
+        return float(np.arctan2(goal[1], goal[0])), float(np.hypot(*goal))
+    theta = np.asarray(odom_pose, dtype=np.float64)[2]
+    return wrap_angle((state.heading_odom or 0.0) - theta), np.inf
