@@ -33,7 +33,8 @@ import numpy as np
 
 from lasercal.nav.reference import DWAConfig
 from lasercal.scene import Cylinder, Target, World
-from lasercal.sim.loop import SimConfig, random_world, simulate
+from lasercal.sim.loop import SimConfig, simulate
+from lasercal.sim.random_worlds import random_world
 from lasercal.io.worldfile import load_world
 from lasercal.sim.worlds import world_path
 

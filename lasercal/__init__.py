@@ -74,7 +74,7 @@ _EXPORTS: dict[str, str] = {
     "render_dataset": "sim.datasets",
     "SimConfig": "sim.loop",
     "simulate": "sim.loop",
-    "random_world": "sim.loop",
+    "random_world": "sim.random_worlds",
     "run_demo": "demo",
 }
 

@@ -166,7 +166,7 @@ import time
 
 from lasercal import SimConfig, load_world, simulate
 from lasercal.plots.nav import plot_sim
-from lasercal.sim.loop import sim_summary
+from lasercal.sim.outputs import sim_summary
 from lasercal.sim.worlds import world_path
 
 world = load_world(world_path("paper_fig11"))

@@ -45,7 +45,7 @@ def simulate(
     from lasercal.io import rigfile
     from lasercal.io.worldfile import load_world
     from lasercal.sim import loop as sim
-    from lasercal.sim.outputs import write_sim_outputs
+    from lasercal.sim.outputs import sim_summary, write_sim_outputs
     from lasercal.sim.worlds import bundled_worlds, world_path
 
     path = Path(world)
@@ -65,7 +65,7 @@ def simulate(
     result = sim.simulate(scene, rig, config=config)
     out.mkdir(parents=True, exist_ok=True)
     files = write_sim_outputs(out, result, frames=frames)
-    summary = {**sim.sim_summary(result), "world": str(path), "files": files}
+    summary = {**sim_summary(result), "world": str(path), "files": files}
     if json_out:
         emit_json(summary)
     elif not quiet:

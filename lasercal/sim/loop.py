@@ -2,7 +2,7 @@
 
 Each step at ``rate_hz`` (30 Hz, the paper's rate): the renderer (:mod:`lasercal.sim.render`, fast
 mode) draws the camera's view with the laser on; the pipeline of ``lasercal reconstruct``
-(:class:`lasercal.sensing.reconstruct.FramePipeline`: stripe, triangulation, local map) turns it
+(:class:`lasercal.sensing.pipeline.FramePipeline`: stripe, triangulation, local map) turns it
 into obstacles and a scan, :func:`lasercal.nav.target.detect_target` finds the marker;
 the planner (Table 1, :mod:`lasercal.nav.policy`, or the DWA reference,
 :mod:`lasercal.nav.reference`) sets the wheel speeds; exact differential-drive kinematics
@@ -10,8 +10,7 @@ the planner (Table 1, :mod:`lasercal.nav.policy`, or the DWA reference,
 wheel speeds integrated, optionally with wheel slip in the true motion), never the true pose.
 
 ``sensor="truth"`` replaces render + stripe detection by an exact ray cast of the laser sheet
-(one ray per image column from the emitter, kept where the camera sees the lit point) and the
-target by its true position when in view: the same FrameMap path, for quick runs and tests.
+(:mod:`lasercal.sim.sensors`): the same FrameMap path, for quick runs and tests.
 
 Collisions are checked every step on the robot's footprint (a circle of
 ``RobotSpec.footprint_radius_m``) against cylinders, boxes, walls and the target post. A run ends
@@ -25,14 +24,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from lasercal.camera import Camera
 from lasercal.errors import ConfigError
 from lasercal.frames import (
     Mount,
-    T_world_robot,
-    apply_transform,
     robot_to_world_xy,
     world_to_robot_xy,
 )
@@ -41,24 +38,13 @@ from lasercal.nav.control import ControlConfig, WheelCommand
 from lasercal.nav.kinematics import DriveSpec, integrate_pose
 from lasercal.nav.policy import Decision, PolicyConfig, PolicyState, decide, wheel_command
 from lasercal.nav.reference import DWAConfig, dwa_command, remember_points
-from lasercal.nav.target import TargetConfig, detect_target
+from lasercal.nav.target import TargetConfig
 from lasercal.rig import Rig
-from lasercal.scene import Box, Cylinder, RobotSpec, Target, Wall, World
-from lasercal.sim.render import cast_rays
+from lasercal.scene import World
+from lasercal.sim.collision import robot_collides
+from lasercal.sim.sensors import PipelineSensor, SensorReading, TruthSensor
 
-__all__ = [
-    "SimConfig",
-    "SimEvent",
-    "SimResult",
-    "robot_collides",
-    "default_sim_rig",
-    "events_jsonl",
-    "random_world",
-    "scaled_camera",
-    "simulate",
-    "sim_summary",
-    "trajectory_csv",
-]
+__all__ = ["SimConfig", "SimEvent", "SimResult", "default_sim_rig", "scaled_camera", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -260,161 +246,6 @@ def scaled_camera(camera: Camera, scale: float) -> Camera:
                   height=max(1, round(camera.height * scale)), name=camera.name)
 
 
-# ---------------------------------------------------------------------------------------------
-# Geometry: footprint collisions in frame W (ray casting is lasercal.sim.render.cast_rays)
-
-
-def robot_collides(world: World, xy: ArrayLike, radius: float) -> str | None:
-    """What a robot footprint (a circle) at ``xy`` overlaps, or None.
-
-    Parameters
-    ----------
-    world : World
-    xy : (2,) tuple
-        Footprint centre, frame W, metres.
-    radius : float
-        Footprint radius, metres.
-
-    Returns
-    -------
-    str or None
-        ``"cylinder0"``, ``"box1"``, ``"wall2"``, ``"target"`` or None.
-
-    Examples
-    --------
-    >>> robot_collides(World(cylinders=(Cylinder((1.0, 0.0), 0.25),)), (0.6, 0.0), 0.2)
-    'cylinder0'
-    """
-    p = np.asarray(xy, dtype=np.float64)
-    for i, cyl in enumerate(world.cylinders):
-        if np.hypot(*(p - cyl.center)) < radius + cyl.radius:
-            return f"cylinder{i}"
-    for i, box in enumerate(world.boxes):
-        local = world_to_robot_xy((*box.center, box.yaw), p)[0]  # the box's own frame
-        out = np.maximum(np.abs(local) - np.array(box.size[:2]) / 2, 0.0)
-        if np.hypot(*out) < radius:
-            return f"box{i}"
-    for i, wall in enumerate(world.walls):
-        a, b = np.asarray(wall.start, float), np.asarray(wall.end, float)
-        e = b - a
-        u = np.clip((p - a) @ e / max(e @ e, 1e-12), 0.0, 1.0)
-        if np.hypot(*(p - a - u * e)) < radius:
-            return f"wall{i}"
-    if world.target is not None:
-        if np.hypot(*(p - world.target.position)) < radius + world.target.radius:
-            return "target"
-    return None
-
-
-# ---------------------------------------------------------------------------------------------
-# Sensors: what the planner gets each frame
-
-
-@dataclass(frozen=True)
-class _Reading:
-    frame_map: Any
-    target_robot: tuple[float, float] | None
-    image: NDArray[np.uint8] | None
-
-
-def _target_in_robot(world: World, pose: NDArray) -> tuple[float, float]:
-    assert world.target is not None
-    x, y = world_to_robot_xy(pose, [world.target.position])[0]
-    return float(x), float(y)
-
-
-class _TruthSensor:
-    """Exact laser ray cast per image column and the target's true position when in view."""
-
-    def __init__(self, rig: Rig, world: World) -> None:
-        from lasercal.sensing.localmap import LocalMapper
-        from lasercal.sim.render.config import LaserSpec
-
-        assert rig.laser is not None, "simulate() checks the rig has a laser plane"
-        self.rig, self.world, cam = rig, world, rig.camera
-        self.mapper = LocalMapper(rig)
-        spec = LaserSpec(plane=rig.laser)
-        self.emitter = np.array(spec.origin_cam)
-        self.half_fan = np.deg2rad(spec.fan_deg) / 2
-        self.central = np.array(spec.direction_cam)
-        u = np.arange(cam.width, dtype=float)
-        r1 = cam.rays(np.column_stack([u, np.full_like(u, cam.cy)]))
-        r2 = cam.rays(np.column_stack([u, np.full_like(u, cam.cy + 10.0)]))
-        d = np.cross(rig.laser.n, np.cross(r1, r2))
-        d *= np.sign(d[:, 2:3])
-        self.dirs = d / np.linalg.norm(d, axis=1, keepdims=True)
-        self.dirs = self.dirs[np.arccos(np.clip(self.dirs @ self.central, -1, 1)) <= self.half_fan]
-
-    def __call__(self, pose: NDArray, rng: np.random.Generator) -> _Reading:
-        from lasercal.sensing.triangulate import Triangulated
-
-        T_wc = T_world_robot(*pose) @ self.rig.mount.T_robot_cam
-        o = np.broadcast_to(apply_transform(T_wc, self.emitter[None])[0], self.dirs.shape)
-        d = self.dirs @ T_wc[:3, :3].T
-        p_w = o + cast_rays(self.world, o[0], d)[:, None] * d
-        ok = np.all(np.isfinite(p_w), axis=1)
-        p_w = p_w[ok]
-        cam_w = T_wc[:3, 3]
-        to_p = p_w - cam_w
-        dist = np.linalg.norm(to_p, axis=1)
-        seen = cast_rays(self.world, cam_w, to_p / dist[:, None]) >= dist - 1e-4
-        p_c = apply_transform(np.linalg.inv(T_wc), p_w[seen])
-        uv, front = self.rig.camera.project_masked(p_c)
-        cam = self.rig.camera
-        inside = front & (uv[:, 1] >= -0.5) & (uv[:, 1] <= cam.height - 0.5) & (uv[:, 0] >= -0.5) \
-            & (uv[:, 0] <= cam.width - 0.5)
-        tri = Triangulated(p_cam=p_c[inside], valid=np.ones(int(inside.sum()), bool),
-                           sigma_z=np.zeros(int(inside.sum())), uv=uv[inside])
-        return _Reading(self.mapper(tri), self._target(pose, T_wc), None)
-
-    def _target(self, pose: NDArray, T_wc: NDArray) -> tuple[float, float] | None:
-        tg = self.world.target
-        if tg is None:
-            return None
-        x, y = _target_in_robot(self.world, pose)
-        foot_w = np.array([tg.position[0], tg.position[1], 0.0])
-        foot_w[:2] -= tg.radius * np.array([np.cos(pose[2]), np.sin(pose[2])])
-        cam_w = T_wc[:3, 3]
-        p_c = apply_transform(np.linalg.inv(T_wc), foot_w[None])
-        uv, front = self.rig.camera.project_masked(p_c)
-        cam = self.rig.camera
-        if not front[0] or not (0 <= uv[0, 0] <= cam.width - 1 and uv[0, 1] <= cam.height - 1):
-            return None
-        mid = foot_w + [0.0, 0.0, tg.height / 2]
-        dist = float(np.linalg.norm(mid - cam_w))
-        t = cast_rays(replace(self.world, target=None), cam_w, ((mid - cam_w) / dist)[None])
-        return (x, y) if t[0] >= dist else None
-
-
-class _PipelineSensor:
-    """Render the view, detect the stripe and the target, triangulate, build the local map."""
-
-    def __init__(self, rig: Rig, world: World, config: SimConfig) -> None:
-        from lasercal.sensing.pipeline import FramePipeline
-        from lasercal.sim.render import Renderer
-        from lasercal.sim.render.config import DEFAULT_RENDER, LaserSpec
-
-        self.rig, self.world, self.config = rig, world, config
-        render_cfg = DEFAULT_RENDER.fast() if config.render is None else config.render
-        self.renderer = Renderer(rig.camera, config=render_cfg)
-        assert rig.laser is not None, "simulate() checks the rig has a laser plane"
-        self.laser = LaserSpec(plane=rig.laser, power=config.laser_power)
-        self.pipeline = FramePipeline(rig, preset=config.stripe_preset)  # as reconstruct
-
-    def __call__(self, pose: NDArray, rng: np.random.Generator) -> _Reading:
-        T_wc = T_world_robot(*pose) @ self.rig.mount.T_robot_cam
-        view = self.renderer.world_view(self.laser, self.world, T_wc, rng=rng,
-                                        stripe_truth=False)  # the same image, 1-5 ms sooner
-        _, _, fm = self.pipeline(view.image)
-        tgt = detect_target(view.image, self.rig.camera, mount=self.rig.mount,
-                            config=self.config.target)
-        return _Reading(fm, None if tgt is None else tgt.position_robot, view.image)
-
-
-# ---------------------------------------------------------------------------------------------
-# The loop
-
-
 class _Stages:
     """Debounced decision changes: a stage event when a new decision holds for ``hold`` frames."""
 
@@ -446,7 +277,7 @@ class _Planner:
         self.mem = (np.zeros((0, 2)), np.zeros(0, np.int_))
         self.heading0: float | None = None
 
-    def __call__(self, reading: _Reading, odom: NDArray) -> tuple[WheelCommand, str, str, str]:
+    def __call__(self, reading: SensorReading, odom: NDArray) -> tuple[WheelCommand, str, str, str]:
         """Wheel command, decision, stage (a detour's side, else the decision) and reason."""
         cfg = self.config
         if cfg.planner == "table1":
@@ -516,6 +347,7 @@ def simulate(world: World, rig: Rig | None = None, *, config: SimConfig = SimCon
 
     Examples
     --------
+    >>> from lasercal.scene import Target
     >>> w = World(target=Target((1.5, 0.0)))
     >>> res = simulate(w, config=SimConfig(sensor="truth", frame_scale=0.25, time_limit_s=10))
     >>> res.outcome
@@ -525,12 +357,16 @@ def simulate(world: World, rig: Rig | None = None, *, config: SimConfig = SimCon
     _check_world(world, rig)
     rig = replace(rig, camera=scaled_camera(rig.camera, config.frame_scale))
     rng = np.random.default_rng(config.rng)
-    sensor = _TruthSensor(rig, world) if config.sensor == "truth" else \
-        _PipelineSensor(rig, world, config)
+    sensor: TruthSensor | PipelineSensor
+    if config.sensor == "truth":
+        sensor = TruthSensor(rig, world)
+    else:
+        sensor = PipelineSensor(rig, world, render=config.render, laser_power=config.laser_power,
+                                stripe_preset=config.stripe_preset, target=config.target)
     return _run(world, sensor, _Planner(config), config, rng)
 
 
-def _run(world: World, sensor: Any, planner: _Planner, config: SimConfig,
+def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, config: SimConfig,
          rng: np.random.Generator) -> SimResult:
     dt, robot = 1.0 / config.rate_hz, world.robot
     pose = np.array(robot.start, dtype=np.float64)
@@ -592,136 +428,3 @@ def _end_event(world: World, pose: NDArray, t: float, name: str,
     if name == Decision.ARRIVED.value:
         return SimEvent(t, "stopped_short", {"distance_m": round(dist, 3), "pose": xy})
     return None
-
-
-# ---------------------------------------------------------------------------------------------
-# Random worlds for the benchmark
-
-
-def random_world(
-    rng: int | np.random.Generator | None,
-    *,
-    n_cylinders: int = 10,
-    n_boxes: int = 2,
-    walls: bool = True,
-    length_m: float = 6.0,
-    width_m: float = 3.0,
-    clear_m: float = 0.6,
-) -> World:
-    """A BARN-style field: random cylinders and boxes between a start and a target, side walls.
-
-    The robot starts at the origin facing +x; the target is ``length_m`` ahead with a small
-    random lateral offset. Obstacles keep ``clear_m`` from the start, the target and each other
-    (so a path about ``clear_m`` wide exists between any two, wider than the 0.4 m robot),
-    which makes the field hard but, unlike a dense random field, almost always passable.
-
-    Parameters
-    ----------
-    rng : int, Generator or None
-        Seed.
-    n_cylinders, n_boxes : int
-        Obstacles to place (fewer if no room is found).
-    walls : bool
-        Enclose the field: side walls at ``y = +-width_m / 2``, end walls 0.7 m behind the start
-        and 0.8 m beyond the target.
-    length_m, width_m : float
-        Field size, metres.
-    clear_m : float
-        Minimum free distance between obstacles, and from the start and target.
-
-    Returns
-    -------
-    World
-    """
-    g = np.random.default_rng(rng)
-    target = (length_m, float(g.uniform(-0.3, 0.3) * width_m / 2))
-    placed: list[tuple[float, float, float]] = []  # (x, y, bounding radius)
-    cylinders, boxes = [], []
-    for kind in ["c"] * n_cylinders + ["b"] * n_boxes:
-        for _ in range(50):
-            x = float(g.uniform(0.8, length_m - 0.6))
-            y = float(g.uniform(-width_m / 2 + 0.3, width_m / 2 - 0.3))
-            if kind == "c":
-                r = float(g.uniform(0.08, 0.3))
-            else:
-                sx, sy = float(g.uniform(0.2, 0.6)), float(g.uniform(0.2, 0.6))
-                r = float(np.hypot(sx, sy) / 2)
-            far = all(np.hypot(x - px, y - py) >= r + pr + clear_m for px, py, pr in placed)
-            if far and np.hypot(x, y) >= r + clear_m and \
-                    np.hypot(x - target[0], y - target[1]) >= r + clear_m:
-                placed.append((x, y, r))
-                if kind == "c":
-                    cylinders.append(Cylinder((x, y), r, height=float(g.uniform(0.4, 1.0))))
-                else:
-                    boxes.append(Box((x, y), (sx, sy, float(g.uniform(0.3, 0.8))),
-                                     yaw=float(g.uniform(0, np.pi))))
-                break
-    wall_list: tuple[Wall, ...] = ()
-    if walls:
-        x0, x1, y1 = -0.7, length_m + 0.8, width_m / 2
-        wall_list = (Wall((x0, y1), (x1, y1)), Wall((x0, -y1), (x1, -y1)),
-                     Wall((x0, -y1), (x0, y1)), Wall((x1, -y1), (x1, y1)))
-    return World(cylinders=tuple(cylinders), boxes=tuple(boxes), walls=wall_list,
-                 target=Target(target), robot=RobotSpec())
-
-
-# ---------------------------------------------------------------------------------------------
-# Outputs
-
-
-def trajectory_csv(result: SimResult) -> str:
-    """``trajectory.csv`` of a run: the true and dead-reckoned pose and the command per state.
-
-    Parameters
-    ----------
-    result : SimResult
-
-    Returns
-    -------
-    str
-        Columns ``t,x,y,theta,odom_x,odom_y,odom_theta,omega_l,omega_r,decision`` (the command
-        and decision that led to the state; empty on the first row).
-    """
-    rows = ["t,x,y,theta,odom_x,odom_y,odom_theta,omega_l,omega_r,decision"]
-    for i in range(len(result.t)):
-        p, o = result.poses[i], result.odom[i]
-        tail = ",,," if i == 0 else (f",{result.commands[i - 1, 0]:.4f},"
-                                     f"{result.commands[i - 1, 1]:.4f},{result.decisions[i - 1]}")
-        rows.append(f"{result.t[i]:.4f},{p[0]:.5f},{p[1]:.5f},{p[2]:.5f},{o[0]:.5f},{o[1]:.5f},"
-                    f"{o[2]:.5f}" + tail)
-    return "\n".join(rows) + "\n"
-
-
-def events_jsonl(result: SimResult) -> str:
-    """``events.jsonl`` of a run: one JSON object per event, in time order.
-
-    Parameters
-    ----------
-    result : SimResult
-
-    Returns
-    -------
-    str
-    """
-    import json
-
-    return "".join(json.dumps(e.as_dict()) + "\n" for e in result.events)
-
-
-def sim_summary(result: SimResult) -> dict[str, Any]:
-    """JSON-able summary of a run: outcome, time, path length, stages.
-
-    Parameters
-    ----------
-    result : SimResult
-
-    Returns
-    -------
-    dict
-    """
-    return {"outcome": result.outcome, "time_s": round(result.time_s, 3),
-            "path_length_m": round(result.path_length_m, 3),
-            "straight_line_m": round(result.straight_line_m, 3)
-            if np.isfinite(result.straight_line_m) else None,
-            "stages": result.stages(), "n_steps": int(len(result.decisions)),
-            "final_pose": [round(float(v), 4) for v in result.poses[-1]]}

@@ -1,14 +1,18 @@
-"""The output folder of a simulation run: trajectory, events, plot and, optionally, frames."""
+"""A simulation run's outputs: its trajectory, events and summary as text, and its folder."""
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from lasercal.io.atomic import atomic_path, atomic_write_text
-from lasercal.sim.loop import SimResult, events_jsonl, trajectory_csv
+from lasercal.sim.loop import SimResult
 
-__all__ = ["write_sim_outputs"]
+__all__ = ["events_jsonl", "sim_summary", "trajectory_csv", "write_sim_outputs"]
 
 
 def write_sim_outputs(out_dir: str | os.PathLike[str], result: SimResult, *,
@@ -69,3 +73,59 @@ def _write_frames(out: Path, images: tuple) -> list[str]:
             writer.write(img[..., ::-1])
         writer.release()
     return names + ["frames.mp4"]
+
+
+def trajectory_csv(result: SimResult) -> str:
+    """``trajectory.csv`` of a run: the true and dead-reckoned pose and the command per state.
+
+    Parameters
+    ----------
+    result : SimResult
+
+    Returns
+    -------
+    str
+        Columns ``t,x,y,theta,odom_x,odom_y,odom_theta,omega_l,omega_r,decision`` (the command
+        and decision that led to the state; empty on the first row).
+    """
+    rows = ["t,x,y,theta,odom_x,odom_y,odom_theta,omega_l,omega_r,decision"]
+    for i in range(len(result.t)):
+        p, o = result.poses[i], result.odom[i]
+        tail = ",,," if i == 0 else (f",{result.commands[i - 1, 0]:.4f},"
+                                     f"{result.commands[i - 1, 1]:.4f},{result.decisions[i - 1]}")
+        rows.append(f"{result.t[i]:.4f},{p[0]:.5f},{p[1]:.5f},{p[2]:.5f},{o[0]:.5f},{o[1]:.5f},"
+                    f"{o[2]:.5f}" + tail)
+    return "\n".join(rows) + "\n"
+
+
+def events_jsonl(result: SimResult) -> str:
+    """``events.jsonl`` of a run: one JSON object per event, in time order.
+
+    Parameters
+    ----------
+    result : SimResult
+
+    Returns
+    -------
+    str
+    """
+    return "".join(json.dumps(e.as_dict()) + "\n" for e in result.events)
+
+
+def sim_summary(result: SimResult) -> dict[str, Any]:
+    """JSON-able summary of a run: outcome, time, path length, stages.
+
+    Parameters
+    ----------
+    result : SimResult
+
+    Returns
+    -------
+    dict
+    """
+    return {"outcome": result.outcome, "time_s": round(result.time_s, 3),
+            "path_length_m": round(result.path_length_m, 3),
+            "straight_line_m": round(result.straight_line_m, 3)
+            if np.isfinite(result.straight_line_m) else None,
+            "stages": result.stages(), "n_steps": int(len(result.decisions)),
+            "final_pose": [round(float(v), 4) for v in result.poses[-1]]}

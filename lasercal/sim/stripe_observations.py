@@ -45,7 +45,8 @@ def stripe_line_uv(camera: Camera, plane: LaserPlane, T_cam_board: NDArray[np.fl
     normal, offset = T_cam_board[:3, 2], T_cam_board[:3, 2] @ T_cam_board[:3, 3]
     direction = np.cross(plane.n, normal)
     direction /= np.linalg.norm(direction)
-    p0 = np.linalg.solve(np.stack([plane.n, normal, direction]), [plane.k, offset, 0.0])
+    p0 = np.linalg.solve(np.stack([plane.n, normal, direction]),
+                         np.array([plane.k, offset, 0.0], dtype=np.float64))
     p = p0 + np.linspace(-1.5, 1.5, 15000)[:, None] * direction
     q = (p - T_cam_board[:3, 3]) @ T_cam_board[:3, :3]
     x0, x1, y0, y1 = board.extent_board()

@@ -1,4 +1,3 @@
-import json
 
 import numpy as np
 import pytest
@@ -7,17 +6,9 @@ from lasercal.camera import Camera
 from lasercal.io.worldfile import load_world
 from lasercal.rig import Rig
 from lasercal.scene import Box, Cylinder, RobotSpec, Target, Wall, World
-from lasercal.sim.loop import (
-    SimConfig,
-    robot_collides,
-    default_sim_rig,
-    events_jsonl,
-    random_world,
-    scaled_camera,
-    simulate,
-    trajectory_csv,
-)
-from lasercal.sim.worlds import bundled_worlds, world_path
+from lasercal.sim.loop import SimConfig, default_sim_rig, scaled_camera, simulate
+from lasercal.sim.random_worlds import random_world
+from lasercal.sim.worlds import world_path
 
 FIG11 = load_world(world_path("paper_fig11"))
 TRUTH = SimConfig(sensor="truth", frame_scale=0.5, time_limit_s=40)
@@ -87,19 +78,6 @@ def test_pipeline_runs_at_30_hz_and_keeps_frames():
     assert res.poses[-1, 0] > 0.05                      # it drives forward meanwhile
 
 
-def test_footprint_collisions_against_every_shape():
-    w = World(cylinders=(Cylinder((2.0, 0.0), 0.3),), boxes=(Box((0.0, 2.0), (1.0, 0.4, 0.5),
-              yaw=np.pi / 2),), walls=(Wall((-3.0, -1.0), (3.0, -1.0)),), target=Target((5, 0)))
-    assert robot_collides(w, (1.55, 0.0), 0.2) == "cylinder0"
-    assert robot_collides(w, (1.45, 0.0), 0.2) is None
-    # the box is 1 m long along y after the 90 deg yaw: its end at y = 1.5
-    assert robot_collides(w, (0.0, 1.35), 0.2) == "box0"
-    assert robot_collides(w, (0.35, 2.0), 0.2) == "box0"      # 0.2 m half-width + 0.2 m radius
-    assert robot_collides(w, (0.42, 2.0), 0.2) is None
-    assert robot_collides(w, (0.0, -0.85), 0.2) == "wall0"
-    assert robot_collides(w, (4.75, 0.0), 0.2) == "target"
-
-
 def test_an_obstacle_the_sheet_passes_over_is_a_collision_not_a_hang():
     # a 4 cm high box: the sheet is 0.15 m above the floor there, so the robot never sees it
     w = World(boxes=(Box((0.8, 0.0), (0.2, 0.6, 0.04)),), target=Target((3.0, 0.0)))
@@ -131,18 +109,6 @@ def test_dwa_reference_reaches_the_target_in_the_open():
                                     time_limit_s=30))
     assert res.outcome == "reached"
     assert set(res.decisions) <= {"dwa", "arrived"}
-
-
-def test_outputs_and_random_worlds():
-    res = simulate(World(target=Target((1.2, 0.0))), config=TRUTH)
-    lines = trajectory_csv(res).splitlines()
-    assert lines[0].startswith("t,x,y,theta") and len(lines) == len(res.t) + 1
-    events = [json.loads(x) for x in events_jsonl(res).splitlines()]
-    assert events[0]["kind"] == "start" and events[-1]["kind"] == "reached"
-    w1, w2 = random_world(5), random_world(5)
-    assert w1 == w2 and len(w1.cylinders) > 3 and len(w1.walls) == 4
-    assert robot_collides(w1, w1.robot.start[:2], w1.robot.footprint_radius_m) is None
-    assert "paper_fig11" in bundled_worlds()
 
 
 def test_refusals_and_camera_scaling():

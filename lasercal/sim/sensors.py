@@ -1,0 +1,166 @@
+"""What the simulated robot's planner gets each frame: a local map and the target, if seen.
+
+:class:`PipelineSensor` renders the camera's view (fast mode) and runs it through the pipeline of
+``lasercal reconstruct`` (:class:`lasercal.sensing.pipeline.FramePipeline`) and the target
+detector. :class:`TruthSensor` replaces render and stripe detection by an exact ray cast of the
+laser sheet (one ray per image column from the emitter, kept where the camera sees the lit
+point) and the target by its true position when in view: the same FrameMap path, for quick runs
+and tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lasercal.frames import T_world_robot, apply_transform, world_to_robot_xy
+from lasercal.nav.target import TargetConfig, detect_target
+from lasercal.rig import Rig
+from lasercal.scene import World
+from lasercal.sensing.localmap import FrameMap
+from lasercal.sim.render import cast_rays
+from lasercal.sim.render.config import RenderConfig
+
+__all__ = ["PipelineSensor", "SensorReading", "TruthSensor"]
+
+
+@dataclass(frozen=True)
+class SensorReading:
+    """What the planner gets in one frame.
+
+    Parameters
+    ----------
+    frame_map : FrameMap
+        The frame's local map.
+    target_robot : (x, y) or None
+        The target's floor position in the robot frame when it is seen, metres.
+    image : (H, W, 3) uint8 array or None
+        The rendered view (None for the exact ray cast).
+    """
+
+    frame_map: FrameMap
+    target_robot: tuple[float, float] | None
+    image: NDArray[np.uint8] | None
+
+
+def _target_in_robot(world: World, pose: NDArray) -> tuple[float, float]:
+    assert world.target is not None
+    x, y = world_to_robot_xy(pose, [world.target.position])[0]
+    return float(x), float(y)
+
+
+class TruthSensor:
+    """Exact laser ray cast per image column and the target's true position when in view.
+
+    Parameters
+    ----------
+    rig : Rig
+        With a laser plane; the camera decides which lit points are in view.
+    world : World
+    """
+
+    def __init__(self, rig: Rig, world: World) -> None:
+        from lasercal.sensing.localmap import LocalMapper
+        from lasercal.sim.render.config import LaserSpec
+
+        assert rig.laser is not None, "simulate() checks the rig has a laser plane"
+        self.rig, self.world, cam = rig, world, rig.camera
+        self.mapper = LocalMapper(rig)
+        spec = LaserSpec(plane=rig.laser)
+        self.emitter = np.array(spec.origin_cam)
+        self.half_fan = np.deg2rad(spec.fan_deg) / 2
+        self.central = np.array(spec.direction_cam)
+        u = np.arange(cam.width, dtype=float)
+        r1 = cam.rays(np.column_stack([u, np.full_like(u, cam.cy)]))
+        r2 = cam.rays(np.column_stack([u, np.full_like(u, cam.cy + 10.0)]))
+        d = np.cross(rig.laser.n, np.cross(r1, r2))
+        d *= np.sign(d[:, 2:3])
+        self.dirs = d / np.linalg.norm(d, axis=1, keepdims=True)
+        self.dirs = self.dirs[np.arccos(np.clip(self.dirs @ self.central, -1, 1)) <= self.half_fan]
+
+    def __call__(self, pose: NDArray, rng: np.random.Generator) -> SensorReading:
+        """The reading at the robot's true pose ``(x, y, theta)``, frame W (``rng`` unused)."""
+        from lasercal.sensing.triangulate import Triangulated
+
+        T_wc = T_world_robot(*pose) @ self.rig.mount.T_robot_cam
+        o = np.broadcast_to(apply_transform(T_wc, self.emitter[None])[0], self.dirs.shape)
+        d = self.dirs @ T_wc[:3, :3].T
+        p_w = o + cast_rays(self.world, o[0], d)[:, None] * d
+        ok = np.all(np.isfinite(p_w), axis=1)
+        p_w = p_w[ok]
+        cam_w = T_wc[:3, 3]
+        to_p = p_w - cam_w
+        dist = np.linalg.norm(to_p, axis=1)
+        seen = cast_rays(self.world, cam_w, to_p / dist[:, None]) >= dist - 1e-4
+        p_c = apply_transform(np.linalg.inv(T_wc), p_w[seen])
+        uv, front = self.rig.camera.project_masked(p_c)
+        cam = self.rig.camera
+        inside = front & (uv[:, 1] >= -0.5) & (uv[:, 1] <= cam.height - 0.5) & (uv[:, 0] >= -0.5) \
+            & (uv[:, 0] <= cam.width - 0.5)
+        tri = Triangulated(p_cam=p_c[inside], valid=np.ones(int(inside.sum()), bool),
+                           sigma_z=np.zeros(int(inside.sum())), uv=uv[inside])
+        return SensorReading(self.mapper(tri), self._target(pose, T_wc), None)
+
+    def _target(self, pose: NDArray, T_wc: NDArray) -> tuple[float, float] | None:
+        tg = self.world.target
+        if tg is None:
+            return None
+        x, y = _target_in_robot(self.world, pose)
+        foot_w = np.array([tg.position[0], tg.position[1], 0.0])
+        foot_w[:2] -= tg.radius * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        cam_w = T_wc[:3, 3]
+        p_c = apply_transform(np.linalg.inv(T_wc), foot_w[None])
+        uv, front = self.rig.camera.project_masked(p_c)
+        cam = self.rig.camera
+        if not front[0] or not (0 <= uv[0, 0] <= cam.width - 1 and uv[0, 1] <= cam.height - 1):
+            return None
+        mid = foot_w + [0.0, 0.0, tg.height / 2]
+        dist = float(np.linalg.norm(mid - cam_w))
+        t = cast_rays(replace(self.world, target=None), cam_w, ((mid - cam_w) / dist)[None])
+        return (x, y) if t[0] >= dist else None
+
+
+class PipelineSensor:
+    """Render the view, detect the stripe and the target, triangulate, build the local map.
+
+    Parameters
+    ----------
+    rig : Rig
+        With a laser plane.
+    world : World
+    render : RenderConfig, optional
+        Default: the renderer's fast mode.
+    laser_power : float
+        The simulated projector's power (:class:`lasercal.sim.render.config.LaserSpec`).
+    stripe_preset : str
+        Stripe detector preset.
+    target : TargetConfig, optional
+        Target marker detection.
+    """
+
+    def __init__(self, rig: Rig, world: World, *, render: RenderConfig | None = None,
+                 laser_power: float, stripe_preset: str = "default",
+                 target: TargetConfig | None = None) -> None:
+        from lasercal.sensing.pipeline import FramePipeline
+        from lasercal.sim.render import Renderer
+        from lasercal.sim.render.config import DEFAULT_RENDER, LaserSpec
+
+        self.rig, self.world = rig, world
+        self.target = TargetConfig() if target is None else target
+        self.renderer = Renderer(rig.camera, config=DEFAULT_RENDER.fast() if render is None
+                                 else render)
+        assert rig.laser is not None, "simulate() checks the rig has a laser plane"
+        self.laser = LaserSpec(plane=rig.laser, power=laser_power)
+        self.pipeline = FramePipeline(rig, preset=stripe_preset)  # as reconstruct
+
+    def __call__(self, pose: NDArray, rng: np.random.Generator) -> SensorReading:
+        """The reading at the robot's true pose ``(x, y, theta)``, frame W (``rng``: noise)."""
+        T_wc = T_world_robot(*pose) @ self.rig.mount.T_robot_cam
+        view = self.renderer.world_view(self.laser, self.world, T_wc, rng=rng,
+                                        stripe_truth=False)  # the same image, 1-5 ms sooner
+        _, _, fm = self.pipeline(view.image)
+        tgt = detect_target(view.image, self.rig.camera, mount=self.rig.mount,
+                            config=self.target)
+        return SensorReading(fm, None if tgt is None else tgt.position_robot, view.image)
