@@ -4,7 +4,7 @@ The paper (eq 5-14) models the sheet with two numbers, the tilt ``alpha`` about 
 and the baseline ``d``: ``n = [0, -cos a, sin a]``, ``k = -d cos a``, i.e. ``y = d + z tan a``.
 A real sheet has a third degree of freedom, a roll about the optical axis, so lasercal stores the
 general plane ``n . p = k`` (unit ``n``, frame C, metres) and reads ``alpha``, ``d`` and ``roll``
-back from it (``../shared/paper-notes.md``).
+back from it (``docs/paper-errata.md``).
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ class LaserPlane:
         return cls(n=n, k=float(baseline * n[1]))
 
     def _canonical(self) -> tuple[NDArray[np.float64], float]:
-        """Normal and offset flipped so that ``n_y < 0`` (paper-notes' read-off convention)."""
+        """Normal and offset flipped so that ``n_y < 0`` (``docs/conventions.md``'s read-off)."""
         return (self.n, self.k) if self.n[1] < 0 else (-self.n, -self.k)
 
     @property

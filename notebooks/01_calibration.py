@@ -21,7 +21,7 @@
 #
 # 1. **Intrinsics** from 20 checkerboard views: pinhole + Brown-Conrady distortion (the
 #    paper's eq 15 assumes an undistorted, centred pinhole; lasercal calibrates the real lens).
-# 2. **The laser plane** `n . p = k` (paper eq 11-14, corrected in `paper-notes.md`:
+# 2. **The laser plane** `n . p = k` (paper eq 11-14, corrected in `docs/paper-errata.md`:
 #    `y = d + z tan(alpha)` for a sheet tilted by `alpha` at baseline `d`, plus a roll)
 #    from 10 laser-off/on pairs of the board: stripe points are back-projected onto the board
 #    plane of each pose and a plane is fitted to all of them.

@@ -19,7 +19,7 @@
 # depth error grows as `z^2 sigma_v / (f d)` with the centre's error `sigma_v`.
 #
 # The paper finds the stripe with a fixed RGB window (eq 1-3) and a Hough transform (eq 4).
-# On real images the stripe core saturates and the window rejects it (`paper-notes.md`).
+# On real images the stripe core saturates and the window rejects it (`docs/paper-errata.md`).
 # lasercal's default (`peak`) scores the laser colour against the other channels, subtracts a
 # laser-off twin when there is one, and measures the centre of gravity of the profile (or
 # the half-height crossings of a clipped core), with an uncertainty `sigma_px` per centre.

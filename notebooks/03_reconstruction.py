@@ -17,7 +17,7 @@
 #
 # 30 frames of a robot driving toward two cylinders and two boxes (`calib_data/sequence`).
 # Each frame: stripe centres (notebook 2), triangulated by intersecting each pixel's ray with
-# the laser plane (paper eq 15-18 in the corrected form of `paper-notes.md`:
+# the laser plane (paper eq 15-18 in the corrected form of `docs/paper-errata.md`:
 # `z = d / (y~ - tan(alpha))` for the undistorted normalised coordinate `y~`, generalised to a
 # rolled plane), then moved into the robot frame and cut into obstacles (the paper's Sec 4-5:
 # left and right extremes and nearest distance of each). Over the sequence, with the robot's

@@ -19,7 +19,7 @@
 # nothing in front within the safe distance it keeps its heading or goes to the target;
 # otherwise it passes a gap wider than itself (virtual target at the gap's midpoint), or turns
 # to the side that needs the shorter detour. Turns use eq 21, set points eq 22
-# (`paper-notes.md` has the corrected forms; eq 19-20 are the differential drive). At the end,
+# (`docs/paper-errata.md` has the corrected forms; eq 19-20 are the differential drive). At the end,
 # the paper's Fig. 11 world runs in closed loop: rendered frames -> stripe -> local map ->
 # Table 1 -> wheels -> the robot moves -> the next frame.
 

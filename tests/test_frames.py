@@ -4,7 +4,7 @@ from lasercal.frames import Mount, T_world_robot, apply_transform, invert_transf
 
 
 def test_level_mount_matches_paper_notes_formula():
-    # paper-notes: a level camera at robot (t_x, 0, h) sees (x_c, y_c, z_c)
+    # docs/paper-errata.md: a level camera at robot (t_x, 0, h) sees (x_c, y_c, z_c)
     # at (t_x + z_c, -x_c, h - y_c)
     rng = np.random.default_rng(1)
     p = rng.normal(size=(50, 3))

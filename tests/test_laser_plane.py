@@ -27,7 +27,7 @@ def test_paper_plane_matches_eq_10_to_14():
 
 @pytest.mark.parametrize("tilt_deg", [0.0, 5.0, 12.0])
 def test_intersection_matches_the_corrected_closed_form(tilt_deg):
-    # paper-notes: z = d / (y~ - tan a), x = x~ z, y = y~ z (eq 16-18 corrected), valid for z > 0.
+    # z = d / (y~ - tan a), x = x~ z, y = y~ z (eq 16-18 corrected), valid for z > 0.
     a, d = np.deg2rad(tilt_deg), 0.06
     cam = Camera.ideal(640, 480, 600.0, dist=[-0.2, 0.05, 0, 0, 0])
     u, v = np.meshgrid(np.arange(0, 640, 37.0), np.arange(0, 480, 23.0))

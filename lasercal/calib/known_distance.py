@@ -324,7 +324,7 @@ def fit_known_distances(
 
     Notes
     -----
-    Paper eq 14 (``y = d + z tan alpha``) and eq 15-18 with the errata of ``paper-notes.md``.
+    Paper eq 14 (``y = d + z tan alpha``) and eq 15-18 with the errata of ``docs/paper-errata.md``.
 
     Examples
     --------

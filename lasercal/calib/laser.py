@@ -8,7 +8,7 @@ The pipeline, from images (:func:`calibrate_laser`) or from detected corners and
 (:mod:`lasercal.calib.plane_refine`); the leave-one-pose-out check, the covariance and the
 intrinsics' share of it are in :mod:`lasercal.calib.plane_uncertainty`. Poses that cannot be used
 are skipped with a warning naming the file and the reason. Tilt ``alpha``, baseline ``d`` and roll
-are read off per ``paper-notes.md``. The no-checkerboard (known-distance) mode is in
+are read off per ``docs/conventions.md``. The no-checkerboard (known-distance) mode is in
 :mod:`lasercal.calib.known_distance`.
 """
 
@@ -708,7 +708,8 @@ def calibrate_laser(
 
     Notes
     -----
-    Paper eq 10-14 (the plane), with the read-off of ``alpha``, ``d`` and roll from paper-notes.
+    Paper eq 10-14 (the plane), with the read-off of ``alpha``, ``d`` and roll of
+    ``docs/conventions.md``.
     """
     skipped: list[tuple[str, str]] = []
     observations = []

@@ -148,7 +148,7 @@ def fit_laser_plane(
 
     Notes
     -----
-    Plane of eq 11-14 in the general form ``n . p = k`` (paper-notes).
+    Plane of eq 11-14 in the general form ``n . p = k`` (``docs/paper-errata.md``).
 
     Examples
     --------

@@ -48,9 +48,10 @@ def die(err: BaseException | str, code: int = 2) -> NoReturn:
 def handle_errors(command: Callable[P, None]) -> Callable[P, None]:
     """Wrap a command so that the errors a user can cause end it with one line and exit 2.
 
-    ``LasercalError`` (bad input, bad arguments, degenerate data) and ``OSError`` (missing,
-    unreadable or unwritable files) are the user's to fix; Ctrl-C exits 130. Any other exception
-    is a bug in lasercal and propagates with its traceback.
+    ``LasercalError`` (bad input, bad arguments, degenerate data), ``OSError`` (missing,
+    unreadable or unwritable files) and OpenCV's refusals of the data it is given are the user's
+    to fix; Ctrl-C exits 130. Any other exception is a bug in lasercal and propagates with its
+    traceback.
 
     Parameters
     ----------
@@ -62,6 +63,8 @@ def handle_errors(command: Callable[P, None]) -> Callable[P, None]:
     callable
         The same command, with the same signature (typer reads it through ``__wrapped__``).
     """
+    import cv2
+
     from lasercal.errors import LasercalError
 
     @functools.wraps(command)
@@ -72,6 +75,8 @@ def handle_errors(command: Callable[P, None]) -> Callable[P, None]:
             die(err)
         except OSError as err:
             die(_os_error_text(err))
+        except cv2.error as err:
+            die(f"OpenCV failed: {str(err).strip().splitlines()[-1]}")
         except KeyboardInterrupt:
             die("interrupted", code=130)
 

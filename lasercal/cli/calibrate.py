@@ -65,46 +65,37 @@ def calibrate(
     """
     import math
 
-    import cv2
-
     from lasercal.calib import pipeline as calibration
     from lasercal.calib.board import BoardConfig
     from lasercal.calib.intrinsics import IntrinsicsConfig
-    from lasercal.cli._common import die, emit_json, progress, report_warnings
-    from lasercal.errors import InputImageError, LasercalError
+    from lasercal.cli._common import emit_json, progress, report_warnings
+    from lasercal.errors import ConfigError, InputImageError
     from lasercal.frames import Mount
     from lasercal.io import rigfile
 
     silent = quiet or json_out
     written: list[Path] = []
     if detector not in ("auto", "classic", "sb"):
-        die(f"--detector {detector!r}: expected auto, classic or sb")
-    try:
-        if not out.parent.exists():
-            raise InputImageError(f"{out}: folder {out.parent} does not exist")
-        with report_warnings(quiet=silent) as messages:
-            result = calibration.run_calibration(
-                board=calibration.parse_board(board, square), checkerboard=checkerboard,
-                camera=camera, stripes=stripes, known_distances=known_distances, report=report,
-                cache="auto" if cache else None,
-                # detector is one of auto, classic, sb (checked above); mypy sees a str
-                board_config=BoardConfig(detector=detector),  # type: ignore[arg-type]
-                intrinsics_config=IntrinsicsConfig(fix_k3=not free_k3, rational=rational,
-                                                   reject_outliers=reject),
-                progress=lambda items, total: progress(items, total=total, quiet=silent,
-                                                       label="detecting corners"),
-                mount=None if mount_height is None else Mount(
-                    height_m=mount_height, x_m=mount_x, pitch_rad=math.radians(mount_pitch)))
-            if report is not None:
-                written = calibration.write_report(result, report)
-            if result.rig is not None:
-                rigfile.save_rig(out, result.rig)
-    except LasercalError as err:
-        die(err)
-    except OSError as err:
-        die(f"{err.filename or out}: {err.strerror or err}")
-    except cv2.error as err:
-        die(f"OpenCV failed: {str(err).strip().splitlines()[-1]}")
+        raise ConfigError(f"--detector {detector!r}: expected auto, classic or sb")
+    if not out.parent.exists():
+        raise InputImageError(f"{out}: folder {out.parent} does not exist")
+    with report_warnings(quiet=silent) as messages:
+        result = calibration.run_calibration(
+            board=calibration.parse_board(board, square), checkerboard=checkerboard,
+            camera=camera, stripes=stripes, known_distances=known_distances, report=report,
+            cache="auto" if cache else None,
+            # detector is one of auto, classic, sb (checked above); mypy sees a str
+            board_config=BoardConfig(detector=detector),  # type: ignore[arg-type]
+            intrinsics_config=IntrinsicsConfig(fix_k3=not free_k3, rational=rational,
+                                               reject_outliers=reject),
+            progress=lambda items, total: progress(items, total=total, quiet=silent,
+                                                   label="detecting corners"),
+            mount=None if mount_height is None else Mount(
+                height_m=mount_height, x_m=mount_x, pitch_rad=math.radians(mount_pitch)))
+        if report is not None:
+            written = calibration.write_report(result, report)
+        if result.rig is not None:
+            rigfile.save_rig(out, result.rig)
     if json_out:
         emit_json({"summary": result.summary, "warnings": messages,
                    "rig": None if result.rig is None else str(out),

@@ -44,7 +44,7 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpe
 #: Known twin naming conventions: name -> (laser-on suffix, laser-off suffix) of the file stem.
 TWIN_CONVENTIONS: dict[str, tuple[str, str]] = {
     "on_off": ("_on", "_off"),
-    "b_a": ("-b", "-a"),  # ../shared/data/laser_range_finder: sampleN-b laser on, sampleN-a off
+    "b_a": ("-b", "-a"),  # sampleN-b laser on, sampleN-a off (a hobby range finder's naming)
 }
 
 
@@ -306,7 +306,7 @@ def pair_twins(
         Files (use :func:`expand_inputs` first for folders and globs).
     on, off : str
         Stem suffixes of the laser-on and laser-off frames: ``"_on"``, ``"_off"`` by default;
-        ``on="-b", off="-a"`` for ``../shared/data/laser_range_finder``
+        ``on="-b", off="-a"`` for ``sampleN-b`` / ``sampleN-a`` pairs
         (see :data:`TWIN_CONVENTIONS`).
 
     Returns

@@ -167,7 +167,7 @@ class FrameMap:
 
 
 def free_range(rig: Rig) -> float:
-    """Where the laser sheet meets the floor, straight ahead (Sec 2 of ``paper-notes.md``).
+    """Where the laser sheet meets the floor, straight ahead (``docs/paper-errata.md``, Table 1).
 
     Intersects three planes in the robot frame: the laser sheet, the floor ``z = 0`` and the
     vertical plane containing the optical axis. Works for any mount pitch and plane roll.

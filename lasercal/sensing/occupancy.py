@@ -3,7 +3,7 @@
 Each return is a ray on the floor plane from the sensor to where the stripe was seen. Cells the
 ray crosses before its end are observed free; the end cell is occupied if the return was an
 obstacle, free if it was the floor (the sheet reached the floor: nothing in between). Columns
-without a return add nothing: a missing stripe is not free space (``paper-notes.md``). Every
+without a return add nothing: a missing stripe is not free space (``docs/paper-errata.md``). Every
 cell counts its free and occupied observations over all frames; a cell is occupied when at least
 ``occupied_ratio`` of its observations are hits, free when observed otherwise, unknown when never
 observed.

@@ -2,7 +2,7 @@
 
 Each stripe centre ``(u, v)`` is undistorted with the camera's own model into a ray
 ``r = [x~, y~, 1]`` and intersected with the laser plane ``n . p = k``:
-``p = (k / (n . r)) r`` (the corrected eq 16-18 of ``../shared/paper-notes.md``; it never divides
+``p = (k / (n . r)) r`` (the corrected eq 16-18, ``docs/paper-errata.md``; it never divides
 by ``tan alpha``, so ``alpha = 0`` works). A ray that meets the sheet behind the camera, or runs
 parallel to it, has no point: a mask beside the data, never an exception.
 
@@ -397,7 +397,7 @@ def triangulate(
     Notes
     -----
     ``dz / dpix = -z (n . dr/dpix) / (n . r)``, which is ``-z^2 / (fy d)`` for the paper's plane
-    and a distortion-free camera (paper-notes, "Error propagation"); the calibration part uses
+    and a distortion-free camera (``docs/paper-errata.md``); the calibration part uses
     ``dz / dq = (dk/dq - z (dn/dq) . r) / (n . r)`` for ``q`` in ``(tilt, baseline, roll)``,
     which reduces to ``z / d`` and ``z^2 sec^2 alpha / d``.
 

@@ -73,7 +73,8 @@ class SimConfig:
         renderer's
         default (2.5, for calibration boards at 0.5 m) leaves the floor stripe 2 m ahead on a
         0.35-albedo floor undetectable; a navigation laser must return the floor at the free
-        range (paper-notes), and 60 does at 320x240 (318 of 320 columns for the default rig).
+        range (``docs/paper-errata.md``), and 60 does at 320x240 (318 of 320 columns for the
+        default rig).
     policy, control, drive, dwa, target : configs
         Of the policy, the controllers, the robot, the reference planner and the marker detector.
     wheel_slip : float

@@ -8,6 +8,7 @@ import yaml
 from tests.calib.test_board import render_views
 from typer.testing import CliRunner
 
+from lasercal.cli._common import handle_errors
 from lasercal.cli.calibrate import calibrate
 from tests._paths import SHARED_DATA
 
@@ -23,7 +24,7 @@ def _user_cache_in_tmp(tmp_path, monkeypatch):
 @pytest.fixture(scope="module")
 def app():
     app = typer.Typer()
-    app.command()(calibrate)
+    app.command()(handle_errors(calibrate))
     return app
 
 

@@ -61,7 +61,7 @@ def test_sigma_stripe_matches_paper_formula():
     p, uv = _plane_points(rig, np.random.default_rng(2))
     tri = Triangulator(rig)(uv, sigma_px=0.2)
     z = tri.p_cam[:, 2]
-    # paper-notes: dz/dv = -z^2 / (fy d), exact for every alpha with no distortion
+    # docs/paper-errata.md: dz/dv = -z^2 / (fy d), exact for every alpha with no distortion
     np.testing.assert_allclose(tri.sigma_z, z**2 * 0.2 / (F * D), rtol=1e-9)
 
 
@@ -87,7 +87,7 @@ def test_sigma_calibration_matches_paper_derivatives():
     p, uv = _plane_points(rig, np.random.default_rng(4))
     tri = triangulate(uv, rig)
     z = p[:, 2]
-    # paper-notes: dz/dd = z/d, dz/dalpha = z^2 sec^2(alpha) / d (independent parameters here)
+    # dz/dd = z/d, dz/dalpha = z^2 sec^2(alpha) / d (independent parameters here)
     expect = np.hypot(z / D * s_d, z**2 / np.cos(TILT) ** 2 / D * s_a)
     np.testing.assert_allclose(tri.sigma_z_calib, expect, rtol=1e-9)
     np.testing.assert_allclose(tri.sigma_z, expect, rtol=1e-9)  # no sigma_px: stripe part zero

@@ -2,8 +2,8 @@
 
 Every accuracy target in lasercal is measured on images rendered with :data:`DEFAULT_RENDER` and
 :func:`paper_laser` (``docs/renderer.md`` says how the values were chosen: they were compared with
-the real images in ``../shared/data/``). Change a default only together with the targets that
-refer to it.
+real images of other people's rigs). Change a default only together with the targets that refer
+to it.
 
 Radiometric units: "full scale" is the linear sensor signal that saturates the 8-bit output
 (255). A white (albedo 1) surface facing the light returns ``ambient + light`` full scale.
