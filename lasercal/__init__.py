@@ -8,8 +8,9 @@ matplotlib or typer. The README's architecture section maps the packages:
 - the geometry core: ``camera``, ``laser_plane``, ``frames``, ``rig``, ``scene``, ``errors``;
 - ``calib``: checkerboard corners, intrinsics, the laser plane, the ``calibrate`` pipeline;
 - ``sensing``: images, stripe detection, triangulation, local map, occupancy, the frame pipeline;
-- ``nav``: target, policy, control, kinematics, the reference planner, replay;
-- ``sim``: the renderer, data sets, worlds, the closed loop;
+- ``nav``: target, Table 1, memory and detour composed into the policy, control, kinematics,
+  the reference planner, replay;
+- ``sim``: the renderer, data sets, worlds, the closed loop and its sensors;
 - ``io``: rig, world and pose files, point clouds, atomic writes;
 - ``plots`` and ``cli``: the edges.
 """

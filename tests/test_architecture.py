@@ -19,7 +19,7 @@ def test_core_does_not_import_edges():
 
 def _modules():
     for info in pkgutil.walk_packages(lasercal.__path__, "lasercal."):
-        if ".cli" in info.name or ".plots" in info.name or "__main__" in info.name:
+        if ".cli" in info.name or "__main__" in info.name:
             continue
         yield info
 

@@ -85,7 +85,7 @@ def _write(out: Path, result: ReplayResult) -> list[str]:
     from lasercal.io.atomic import atomic_path, atomic_write_text
     from lasercal.io.pointcloud import write_points_ply
     from lasercal.nav.replay import commands_csv
-    from lasercal.plots.nav import plot_birdseye
+    from lasercal.plots.nav import plot_path
 
     atomic_write_text(out / "commands.csv", commands_csv(result))
     atomic_write_text(out / "trajectory.csv", "step,x,y,theta\n" + "".join(
@@ -98,7 +98,7 @@ def _write(out: Path, result: ReplayResult) -> list[str]:
     atomic_write_text(out / "decisions.jsonl", "\n".join(lines) + "\n")
     write_points_ply(out / "points.ply", result.p_cam, result.uv, result.frame, result.sigma_z)
     fig, ax = plt.subplots(figsize=(7, 5))
-    plot_birdseye(ax, result.poses, decisions=[f.decision.kind.value for f in result.frames],
+    plot_path(ax, result.poses, decisions=[f.decision.kind.value for f in result.frames],
                   points_world=result.points_world)
     ax.set_title("dead-reckoned path from the commands")
     with atomic_path(out / "birdseye.png") as tmp:

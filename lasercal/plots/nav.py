@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 
 from lasercal.frames import robot_to_world_xy
 
-__all__ = ["plot_birdseye", "plot_sim", "plot_world"]
+__all__ = ["plot_path", "plot_sim", "plot_world"]
 
 _STAGE_COLORS = {"turn_left": "tab:blue", "turn_right": "tab:orange", "pass_gap": "tab:purple",
                  "go_to_target": "tab:green", "keep_heading": "0.5", "arrived": "k", "dwa": "0.5"}
@@ -52,7 +52,7 @@ def plot_world(ax: Any, world: Any) -> Any:
     return ax
 
 
-def plot_birdseye(
+def plot_path(
     ax: Any,
     poses: ArrayLike,
     *,
@@ -118,7 +118,7 @@ def plot_sim(ax: Any, result: Any) -> Any:
     Axes
     """
     plot_world(ax, result.world)
-    plot_birdseye(ax, result.poses, decisions=result.decisions,
+    plot_path(ax, result.poses, decisions=result.decisions,
                   footprint_radius_m=result.world.robot.footprint_radius_m, label="true path")
     ax.plot(result.odom[:, 0], result.odom[:, 1], "--", color="0.4", lw=0.8, label="odometry")
     ax.set_title(f"{result.outcome} after {result.time_s:.1f} s, path {result.path_length_m:.2f} m")
