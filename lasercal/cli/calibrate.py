@@ -7,6 +7,8 @@ from typing import Annotated, Any
 
 import typer
 
+from lasercal.cli._options import JsonOption, QuietOption
+
 __all__ = ["calibrate"]
 
 _BOARD_HELP = ("Board size as COLSxROWS INNER corners (where four squares meet), not squares: "
@@ -35,18 +37,18 @@ def calibrate(
         help="Corner detector: auto (classic, sector-based where it fails), classic or sb.")
     ] = "auto",
     free_k3: Annotated[bool, typer.Option(
-        "--free-k3", help="Estimate k3 too (fixed at 0 by default: ordinary lenses do not "
-        "determine it).")] = False,
+        "--free-k3", metavar="", help="Estimate k3 too (fixed at 0 by default: ordinary lenses "
+        "do not determine it).")] = False,
     rational: Annotated[bool, typer.Option(
-        "--rational", help="OpenCV's rational distortion model (k1..k6), for wide lenses.")
-    ] = False,
+        "--rational", metavar="",
+        help="OpenCV's rational distortion model (k1..k6), for wide lenses.")] = False,
     reject: Annotated[bool, typer.Option(
-        "--reject/--no-reject", help="Drop outlier corners and views (each one reported).")
-    ] = True,
+        "--reject/--no-reject", metavar="",
+        help="Drop outlier corners and views (each one reported).")] = True,
     cache: Annotated[bool, typer.Option(
-        "--cache/--no-cache", help="Cache detected corners (in --report, else in the user cache "
-        "folder, ~/.cache/lasercal) so a re-run with other solver options does not detect "
-        "again.")] = True,
+        "--cache/--no-cache", metavar="", help="Cache detected corners (in --report, else in the "
+        "user cache folder, ~/.cache/lasercal) so a re-run with other solver options does not "
+        "detect again.")] = True,
     mount_height: Annotated[float | None, typer.Option(
         min=0.0, help="Camera height above the floor, metres (measured on the robot; "
         "default 0.25, or the --camera rig's).")] = None,
@@ -54,9 +56,8 @@ def calibrate(
         help="Camera's forward offset from the robot origin, metres.")] = 0.0,
     mount_pitch: Annotated[float, typer.Option(
         help="Camera pitch, degrees, positive looking down.")] = 0.0,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
-    ] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    quiet: QuietOption = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Estimate the camera intrinsics (and the laser plane) and write the rig file.
 

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from lasercal.cli._options import QuietOption
+
 from lasercal.cli._common import console, emit_json, progress, report_warnings
 
 __all__ = ["demo"]
@@ -18,9 +20,9 @@ def demo(
     data: Annotated[Path | None, typer.Option(
         exists=True, file_okay=False, help="A data folder laid out like calib_data/ "
         "(default: the bundled one).")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
-    ] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
+    quiet: QuietOption = False,
+    json_out: Annotated[bool, typer.Option(
+        "--json", metavar="", help="Print the figures as JSON.")] = False,
 ) -> None:
     """Calibrate camera and laser, reconstruct the sequence, and drive the paper's world.
 

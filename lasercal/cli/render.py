@@ -8,6 +8,8 @@ from typing import Annotated
 
 import typer
 
+from lasercal.cli._options import JsonOption, QuietOption
+
 __all__ = ["render"]
 
 
@@ -15,9 +17,8 @@ def render(
     spec: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
                                          help="Data-set spec (YAML), e.g. calib_data/spec.yaml.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("rendered"),
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
-                     ] = False,
-    json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    quiet: QuietOption = False,
+    json: JsonOption = False,
 ) -> None:
     """Render checkerboard views, laser off/on pairs and a robot's sequence, with their truth.
 

@@ -7,6 +7,8 @@ from typing import Annotated, Any, cast
 
 import typer
 
+from lasercal.cli._options import JsonOption, QuietOption
+
 __all__ = ["simulate"]
 
 
@@ -29,12 +31,12 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Seed of render noise and wheel slip.")] = 0,
     slip: Annotated[float, typer.Option(min=0.0, help="Relative wheel-speed noise.")] = 0.0,
     frames: Annotated[bool, typer.Option(
-        "--frames", help="Also save rendered frames (frames/*.png) and frames.mp4.")] = False,
+        "--frames", metavar="",
+        help="Also save rendered frames (frames/*.png) and frames.mp4.")] = False,
     frame_every: Annotated[int, typer.Option(min=1, help="With --frames: keep every n-th.")
     ] = 3,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
-    ] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    quiet: QuietOption = False,
+    json_out: JsonOption = False,
 ) -> None:
     """Drive the robot to the target; write trajectory.csv, events.jsonl and trajectory.png.
 
