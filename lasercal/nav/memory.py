@@ -19,13 +19,13 @@ frame but not from the floor. So the policy keeps:
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lasercal.errors import ConfigError
 from lasercal.frames import robot_to_world_xy, world_to_robot_xy, wrap_angle
+from lasercal.sensing.localmap import FrameMap
 
 __all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "points_in_robot", "target_in_robot",
            "update_memory"]
@@ -93,7 +93,7 @@ class MemoryState:
 
 def update_memory(
     state: MemoryState,
-    frame_map: Any | None,
+    frame_map: FrameMap | None,
     target_robot: ArrayLike | None,
     odom_pose: ArrayLike,
     *,
@@ -159,7 +159,7 @@ def _remember_target(
 
 
 def _remember_obstacles(
-    state: MemoryState, frame_map: Any | None, pose: NDArray[np.float64],
+    state: MemoryState, frame_map: FrameMap | None, pose: NDArray[np.float64],
     goal: tuple[float, float] | None, *, robot_width_m: float, target_exclusion_m: float,
     config: MemoryConfig,
 ) -> MemoryState:
@@ -193,7 +193,7 @@ def _remember_obstacles(
                    last_pose=(float(pose[0]), float(pose[1]), float(pose[2])))
 
 
-def _scan_obstacles(frame_map: Any, stride: int) -> NDArray[np.float64]:
+def _scan_obstacles(frame_map: FrameMap, stride: int) -> NDArray[np.float64]:
     """Every ``stride``-th obstacle return of the scan, robot frame (N, 2), metres."""
     obst = np.asarray(frame_map.scan_hit, bool) & ~np.asarray(frame_map.scan_floor, bool)
     idx = np.flatnonzero(obst)[::max(1, stride)]

@@ -23,6 +23,7 @@ Two additions live here:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -56,6 +57,7 @@ from lasercal.nav.memory import (
     update_memory,
 )
 from lasercal.nav.table1 import Decision, NavDecision, Table1Config, table1_decision
+from lasercal.sensing.localmap import FrameMap, Obstacle
 
 # Decision and NavDecision are Table 1's, re-exported: they are what decide returns
 __all__ = ["BlindConfig", "Decision", "NavDecision", "PolicyConfig", "PolicyState", "decide",
@@ -160,7 +162,7 @@ class PolicyState:
 
 
 def decide(
-    frame_map: Any | None,
+    frame_map: FrameMap | None,
     target_robot: ArrayLike | None,
     state: PolicyState,
     *,
@@ -266,7 +268,7 @@ def _free_decision(
                        "direction", heading_error=bearing), state
 
 
-def _not_target(obstacles: Any, goal: tuple[float, float] | None,
+def _not_target(obstacles: Sequence[Obstacle], goal: tuple[float, float] | None,
                 config: PolicyConfig) -> list[Any]:
     """The obstacles that are not the target post itself."""
     if goal is None:
@@ -275,7 +277,7 @@ def _not_target(obstacles: Any, goal: tuple[float, float] | None,
                                              - goal[1]) > config.target_exclusion_m]
 
 
-def _is_blind(frame_map: Any, goal: tuple[float, float] | None,
+def _is_blind(frame_map: FrameMap, goal: tuple[float, float] | None,
               config: PolicyConfig) -> bool:
     """No return in the robot's corridor: a drop-off, a black surface or something too close.
 

@@ -18,7 +18,6 @@ without it, it clips obstacles it has just turned away from.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from lasercal.frames import wrap_angle
 from lasercal.nav.control import WheelCommand, saturate
 from lasercal.nav.kinematics import DriveSpec
+from lasercal.sensing.localmap import FrameMap
 
 __all__ = ["DWAConfig", "DWAResult", "dwa_command", "remember_points", "scan_points"]
 
@@ -109,7 +109,7 @@ class DWAResult:
     clearance_m: float
 
 
-def scan_points(frame_map: Any, *, blind_range_m: float = 0.4) -> NDArray[np.float64]:
+def scan_points(frame_map: FrameMap, *, blind_range_m: float = 0.4) -> NDArray[np.float64]:
     """Obstacle points of a frame's scan in the robot frame (x, y), metres.
 
     Parameters
@@ -135,7 +135,7 @@ def scan_points(frame_map: Any, *, blind_range_m: float = 0.4) -> NDArray[np.flo
 def remember_points(
     memory_xy: NDArray[np.float64],
     memory_age: NDArray[np.int_],
-    frame_map: Any | None,
+    frame_map: FrameMap | None,
     pose: ArrayLike,
     *,
     frames: int = 90,
@@ -197,7 +197,7 @@ def _rollouts(v: NDArray[np.float64], w: NDArray[np.float64], horizon: float,
 
 
 def dwa_command(
-    frame_map: Any | None,
+    frame_map: FrameMap | None,
     goal_robot: ArrayLike | None,
     current: tuple[float, float] = (0.0, 0.0),
     *,

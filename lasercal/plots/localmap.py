@@ -6,12 +6,15 @@ imported by the caller (these functions only call ``Axes`` methods), never ``plt
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from lasercal.sensing.localmap import FrameMap
+
+if TYPE_CHECKING:
+    from lasercal.sensing.reconstruct import Reconstruction
 
 __all__ = ["plot_birdseye", "plot_error_vs_range", "plot_world_map"]
 
@@ -61,7 +64,7 @@ def plot_birdseye(ax: Any, fm: FrameMap | None, *, title: str | None = None) -> 
     return ax
 
 
-def plot_world_map(ax: Any, rec: Any, *, title: str | None = None) -> Any:
+def plot_world_map(ax: Any, rec: Reconstruction, *, title: str | None = None) -> Any:
     """Top view of the fused map: occupancy grid, map points and robot poses, world frame.
 
     Parameters

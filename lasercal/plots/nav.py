@@ -6,12 +6,16 @@ inside the functions (Agg-safe, never ``plt.show()``).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from lasercal.frames import robot_to_world_xy
+from lasercal.scene import World
+
+if TYPE_CHECKING:
+    from lasercal.sim.loop import SimResult
 
 __all__ = ["plot_path", "plot_sim", "plot_world"]
 
@@ -19,7 +23,7 @@ _STAGE_COLORS = {"turn_left": "tab:blue", "turn_right": "tab:orange", "pass_gap"
                  "go_to_target": "tab:green", "keep_heading": "0.5", "arrived": "k", "dwa": "0.5"}
 
 
-def plot_world(ax: Any, world: Any) -> Any:
+def plot_world(ax: Any, world: World) -> Any:
     """Draw a world's obstacles and target from above (frame W, metres).
 
     Parameters
@@ -105,7 +109,7 @@ def plot_path(
     return ax
 
 
-def plot_sim(ax: Any, result: Any) -> Any:
+def plot_sim(ax: Any, result: SimResult) -> Any:
     """A simulation run: the world, the true and dead-reckoned paths, the final event.
 
     Parameters

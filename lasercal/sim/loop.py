@@ -42,6 +42,7 @@ from lasercal.nav.target import TargetConfig
 from lasercal.rig import Rig
 from lasercal.scene import World
 from lasercal.sim.collision import robot_collides
+from lasercal.sim.render.config import RenderConfig
 from lasercal.sim.sensors import PipelineSensor, SensorReading, TruthSensor
 
 __all__ = ["SimConfig", "SimEvent", "SimResult", "default_sim_rig", "scaled_camera", "simulate"]
@@ -92,7 +93,7 @@ class SimConfig:
     planner: Literal["table1", "dwa"] = "table1"
     sensor: Literal["pipeline", "truth"] = "pipeline"
     frame_scale: float = 0.5
-    render: Any = None
+    render: RenderConfig | None = None
     stripe_preset: str = "fast"
     laser_power: float = 60.0
     policy: PolicyConfig = field(default_factory=PolicyConfig)

@@ -307,6 +307,7 @@ def paper_laser(
     [0.0, 0.06, 0.0]
     """
     plane = LaserPlane.from_tilt_baseline(np.deg2rad(tilt_deg), baseline_m, np.deg2rad(roll_deg))
+    # kwargs are LaserSpec fields of several types; LaserSpec checks each value
     return LaserSpec(plane=plane, **kwargs)  # type: ignore[arg-type]
 
 
