@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from lasercal.calib import pipeline as calibration
 from lasercal.errors import InputImageError
 from lasercal.io import rigfile, worldfile
+from lasercal.io.outdir import output_folder
 from lasercal.io.poses import read_poses
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
@@ -116,7 +117,7 @@ def match_depth_errors(p_cam: NDArray[np.float64], uv: NDArray[np.float64],
 
 
 def run_demo(data_dir: str | os.PathLike[str] | None, out_dir: str | os.PathLike[str], *,
-             progress: Callable[..., Any] | None = None) -> DemoResult:
+             progress: Callable[..., Any] | None = None, force: bool = False) -> DemoResult:
     """Calibrate camera and laser, reconstruct the sequence and run the paper's world.
 
     Parameters
@@ -125,9 +126,13 @@ def run_demo(data_dir: str | os.PathLike[str] | None, out_dir: str | os.PathLike
         A folder laid out like ``calib_data/`` (``checkerboard/``, ``stripes/``, ``sequence/``
         and ``rig.yaml``, the truth); None for the bundled one.
     out_dir : path-like
-        Created if missing: ``rig.yaml``, ``calibration/``, ``reconstruct/``, ``simulate/``.
+        ``rig.yaml``, ``calibration/``, ``reconstruct/``, ``simulate/``: written aside and moved
+        into place as one folder when every stage has succeeded
+        (:func:`lasercal.io.outdir.output_folder`; the corner cache is carried over).
     progress : callable, optional
         ``progress(items, total=, label=)`` wrapping long loops (the CLI's progress bar).
+    force : bool
+        Replace ``out_dir`` even if it is a non-empty folder lasercal did not write.
 
     Returns
     -------
@@ -140,18 +145,18 @@ def run_demo(data_dir: str | os.PathLike[str] | None, out_dir: str | os.PathLike
     """
     data = Path(data_dir) if data_dir is not None else bundled_data()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     truth = rigfile.load_rig(data / "rig.yaml")
     board = _board_of(data)
     rows: list[tuple[str, str, str, str]] = []
     summary: dict[str, Any] = {}
-
-    rig, cal_rows, summary["calibration"] = _calibrate(data, out, board, truth)
-    rows += cal_rows
-    rec_rows, summary["reconstruction"] = _reconstruct(data, out, rig, progress)
-    rows += rec_rows
-    nav_rows, summary["navigation"] = _navigate(out)
-    rows += nav_rows
+    cache = f"calibration/{calibration.CORNER_CACHE_NAME}"
+    with output_folder(out, command="demo", force=force, keep=[cache]) as tmp:
+        rig, cal_rows, summary["calibration"] = _calibrate(data, tmp, board, truth)
+        rows += cal_rows
+        rec_rows, summary["reconstruction"] = _reconstruct(data, tmp, rig, progress)
+        rows += rec_rows
+        nav_rows, summary["navigation"] = _navigate(tmp)
+        rows += nav_rows
     files = {"rig": out / "rig.yaml", "calibration": out / "calibration",
              "reconstruct": out / "reconstruct", "simulate": out / "simulate"}
     return DemoResult(rows=rows, out_dir=out, files=files, summary=summary)

@@ -2,9 +2,11 @@ import json
 import subprocess
 import sys
 
+import pytest
 from typer.testing import CliRunner
 
 from lasercal.cli.main import app
+from lasercal.io.outdir import MANIFEST_NAME
 
 runner = CliRunner()
 
@@ -16,6 +18,11 @@ def test_help_and_version_read_on_their_own():
         res = runner.invoke(app, [command, "--help"])
         assert res.exit_code == 0, command
         assert "--quiet" in res.stdout and "--json" in res.stdout, command
+        # every command writes a folder (calibrate: its --report) as a whole
+        assert "--force" in res.stdout, command
+    for command in ("reconstruct", "navigate"):
+        res = runner.invoke(app, [command, "--help"], env={"COLUMNS": "200"})
+        assert "--strict" in res.stdout and "Exit 3" in res.stdout, command
 
 
 def test_demo_runs_the_pipeline_on_calib_data_and_scores_it(tmp_path, shared_dir):
@@ -38,6 +45,10 @@ def test_demo_runs_the_pipeline_on_calib_data_and_scores_it(tmp_path, shared_dir
                               text=True)
         assert done.returncode == 0, done.stdout
     assert (tmp_path / "demo" / "simulate" / "trajectory.png").is_file()
+    manifest = json.loads((tmp_path / "demo" / MANIFEST_NAME).read_text())
+    assert manifest["command"] == "demo"
+    assert {"rig.yaml", "calibration/summary.json", "reconstruct/points.ply",
+            "simulate/trajectory.csv"} <= set(manifest["files"])
 
 
 def test_demo_refuses_a_data_folder_without_truth(tmp_path):
@@ -45,3 +56,15 @@ def test_demo_refuses_a_data_folder_without_truth(tmp_path):
     res = runner.invoke(app, ["demo", str(tmp_path / "out"), "--data", str(tmp_path / "data")])
     assert res.exit_code == 2
     assert "rig.yaml" in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_demo_refuses_a_foreign_output_folder_before_any_work(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    monkeypatch.setattr("lasercal.calib.pipeline.run_calibration",
+                        lambda *a, **k: pytest.fail("calibrated into a refused folder"))
+    res = runner.invoke(app, ["demo", str(out)])
+    assert res.exit_code == 2 and "lasercal did not write it" in res.stderr
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]

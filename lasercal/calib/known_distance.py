@@ -17,12 +17,12 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from lasercal.camera import Camera
 from lasercal.errors import DegenerateGeometryError, InputImageError
+from lasercal.io.yaml_reader import load_yaml
 from lasercal.laser_plane import LaserPlane
 
 __all__ = [
@@ -108,9 +108,16 @@ def _parse_distances(raw: Any, path: str) -> list[tuple[int, float]]:
                               ) from err
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def _from_readings(doc: dict[str, Any], path: str) -> tuple[NDArray, NDArray]:
     """``readings`` (row per column, -1: none) + ``distances`` {column: mm} (laser_range_finder)."""
-    readings = np.asarray(doc["readings"], dtype=np.float64).ravel()
+    raw = doc["readings"]
+    if not isinstance(raw, list) or not all(_is_number(r) for r in raw):
+        raise InputImageError(f"{path}: 'readings' must be a list of stripe rows (-1: none)")
+    readings = np.asarray(raw, dtype=np.float64)
     uv, z = [], []
     for col, z_mm in _parse_distances(doc.get("distances"), path):
         if not 0 <= col < len(readings):
@@ -126,14 +133,15 @@ def _from_readings(doc: dict[str, Any], path: str) -> tuple[NDArray, NDArray]:
 
 def _from_points(doc: dict[str, Any], path: str) -> tuple[NDArray, NDArray]:
     """``points: [[u, v, distance_mm], ...]`` or ``[{u:, v:, distance_mm:}, ...]``."""
+    if not isinstance(doc["points"], list):
+        raise InputImageError(f"{path}: 'points' must be a list of [u, v, distance_mm]")
     rows = []
     for i, p in enumerate(doc["points"]):
-        try:
-            rows.append([float(p["u"]), float(p["v"]), float(p["distance_mm"])]
-                        if isinstance(p, dict) else [float(x) for x in p])
-        except (KeyError, TypeError, ValueError) as err:
-            raise InputImageError(f"{path}: points[{i}]: expected [u, v, distance_mm] ({err})"
-                                  ) from err
+        row = [p.get("u"), p.get("v"), p.get("distance_mm")] if isinstance(p, dict) else p
+        if not isinstance(row, list) or len(row) != 3 or not all(_is_number(x) for x in row):
+            raise InputImageError(f"{path}: points[{i}]: expected [u, v, distance_mm], got "
+                                  f"{str(p)[:60]}")
+        rows.append([float(x) for x in row])
     a = np.asarray(rows, dtype=np.float64).reshape(-1, 3)
     return a[:, :2], a[:, 2] * 1e-3
 
@@ -157,13 +165,11 @@ def load_known_distances(path: str | os.PathLike[str]) -> KnownDistanceData:
     Raises
     ------
     InputImageError
-        Missing file, bad YAML, or missing/malformed keys (named).
+        Missing file, bad YAML (or refused: anchors, size, depth), or missing/malformed keys
+        (named).
     """
     p = Path(path)
-    try:
-        doc = yaml.safe_load(p.read_text())
-    except (OSError, yaml.YAMLError) as err:
-        raise InputImageError(f"{p}: cannot read the known-distance file ({err})") from err
+    doc = load_yaml(p, error=InputImageError, what="known-distance file")
     if not isinstance(doc, dict):
         raise InputImageError(f"{p}: expected a mapping with 'readings' + 'distances' or 'points'")
     if "readings" in doc:
@@ -174,8 +180,14 @@ def load_known_distances(path: str | os.PathLike[str]) -> KnownDistanceData:
         raise InputImageError(f"{p}: no 'readings' + 'distances' or 'points' key; see "
                               "lasercal.calib.known_distance.load_known_distances")
     base = doc.get("h", doc.get("baseline_mm"))
-    size = (int(doc["image_width"]), int(doc["image_height"])) if (
-        "image_width" in doc and "image_height" in doc) else None
+    if base is not None and not _is_number(base):
+        raise InputImageError(f"{p}: 'h' / 'baseline_mm' must be a number of mm")
+    size = None
+    if "image_width" in doc and "image_height" in doc:
+        w, h = doc["image_width"], doc["image_height"]
+        if not all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in (w, h)):
+            raise InputImageError(f"{p}: image_width and image_height must be positive integers")
+        size = (w, h)
     return KnownDistanceData(uv=uv, z_m=z, baseline_m=None if base is None else float(base) * 1e-3,
                              image_size=size, source=str(p))
 

@@ -558,8 +558,10 @@ def write_report(result: CalibrationRun, folder: str | os.PathLike[str]) -> list
     """Write the report folder: summary JSON and, with intrinsics, three figures.
 
     ``summary.json``; ``per_view_error.png`` (RMS per view); ``residuals.png`` (residual vectors
-    over the image, magnified); ``coverage.png`` (corners per image cell). Each file is written
-    atomically.
+    over the image, magnified); ``coverage.png`` (corners per image cell); with a laser fit,
+    ``laser_residuals.png`` and ``laser_loo_miss.png``. For a report folder replaced as a whole
+    or not at all (what ``lasercal calibrate --report`` does), pass the folder
+    :func:`lasercal.io.outdir.output_folder` yields.
 
     Parameters
     ----------

@@ -2,13 +2,21 @@
 
 The error convention lives here, in :func:`handle_errors`, which ``cli/main.py`` wraps around
 every command: a lasercal error or an OS error becomes one line on stderr and exit code 2;
-anything else is a bug and keeps its traceback.
+anything else is a bug and keeps its traceback. :func:`report_warnings` prints lasercal's own
+warnings; other libraries' (matplotlib's, numpy's, open3d's) go to :mod:`logging` at debug
+level. Text that comes from the user (file names in messages, progress labels) is escaped, so a
+``[bold]`` in a file name is printed as it is.
+
+Exit codes: 0 the run produced what it promised; 2 an error (one line on stderr; a command that
+writes a folder leaves the previous one as it was); 3 ``--strict`` and some input frames were
+skipped (``reconstruct``, ``navigate``: the outputs are written); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
 
 import functools
 import json
+import logging
 import sys
 import warnings
 from collections.abc import Callable, Iterable, Iterator
@@ -28,6 +36,7 @@ P = ParamSpec("P")
 
 console = Console()
 err_console = Console(stderr=True)
+_log = logging.getLogger(__name__)
 
 
 def die(err: BaseException | str, code: int = 2) -> NoReturn:
@@ -132,26 +141,34 @@ def progress(items: Iterable[T], *, total: int | None, label: str, quiet: bool) 
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TimeRemainingColumn())
     with Progress(*columns, console=err_console, transient=True) as bar:
-        task = bar.add_task(label, total=total)
+        task = bar.add_task(escape(label), total=total)  # the label may hold a file name
         for item in items:
             yield item
             bar.advance(task)
 
 
 @contextmanager
-def report_warnings(*, quiet: bool) -> Iterator[list[str]]:
-    """Collect the library's warnings during a command and print each as one line on stderr.
+def report_warnings(*, quiet: bool, verbose: bool = False) -> Iterator[list[str]]:
+    """Collect the warnings of a command; print lasercal's as one line each on stderr.
+
+    A :class:`lasercal.errors.LasercalWarning` is printed (unless ``quiet``) and returned.
+    Another library's warning is not the user's to act on: it goes to this module's logger at
+    debug level, and is printed, marked with its category, only when ``verbose``.
 
     Parameters
     ----------
     quiet : bool
         Collect without printing.
+    verbose : bool
+        Also print other libraries' warnings.
 
     Yields
     ------
     list of str
-        The warning messages, for the command's summary or JSON.
+        lasercal's warning messages, for the command's summary or JSON.
     """
+    from lasercal.errors import LasercalWarning
+
     messages: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -160,6 +177,13 @@ def report_warnings(*, quiet: bool) -> Iterator[list[str]]:
         finally:
             for w in caught:
                 text = " ".join(str(w.message).split())
+                if not issubclass(w.category, LasercalWarning):
+                    _log.debug("%s from %s:%s: %s", w.category.__name__, w.filename, w.lineno,
+                               text)
+                    if verbose and not quiet:
+                        err_console.print(f"[dim]{w.category.__name__}:[/] {escape(text)}",
+                                          highlight=False, soft_wrap=True)
+                    continue
                 messages.append(text)
                 if not quiet:
                     err_console.print(f"[yellow]warning:[/] {escape(text)}", highlight=False,

@@ -1,8 +1,11 @@
-"""Options of the commands that run the frame pipeline (``reconstruct``, ``navigate``).
+"""Options the commands share: the frame pipeline's, output folders', quiet and JSON output.
 
 Each option is defined once here, help text included, so the commands cannot drift apart; the
 defaults stay in each command's signature (typer takes them from there). Flags get an empty
 metavar: ``--help`` shows no ``<bool>`` for them.
+
+``--strict`` and the rule "no usable frame, no output" are here too (:func:`check_strict`,
+:func:`refuse_no_frame`), for ``reconstruct`` and ``navigate`` alike.
 """
 
 from __future__ import annotations
@@ -11,8 +14,12 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["CropOption", "JsonOption", "OrientationOption", "PresetOption", "QuietOption",
-           "TwinOffOption", "TwinOnOption", "twin_suffixes"]
+__all__ = ["SKIPPED_EXIT_CODE", "CropOption", "ForceOption", "JsonOption", "OrientationOption",
+           "PresetOption", "QuietOption", "StrictOption", "TwinOffOption", "TwinOnOption",
+           "check_strict", "refuse_no_frame", "twin_suffixes"]
+
+#: Exit code of a ``--strict`` run that skipped frames (its outputs are written all the same).
+SKIPPED_EXIT_CODE = 3
 
 PresetOption = Annotated[str, typer.Option(
     help="Stripe detector: default, fast, paper or steger.")]
@@ -30,6 +37,13 @@ TwinOffOption = Annotated[str | None, typer.Option(
 QuietOption = Annotated[bool, typer.Option(
     "--quiet", "-q", metavar="", help="Print nothing but errors.")]
 JsonOption = Annotated[bool, typer.Option("--json", metavar="", help="Print the summary as JSON.")]
+ForceOption = Annotated[bool, typer.Option(
+    "--force", metavar="", help="Replace the output folder even if lasercal did not write it "
+    "(it is not empty and has no .lasercal-run.json).")]
+StrictOption = Annotated[bool, typer.Option(
+    "--strict", metavar="", help=f"Exit {SKIPPED_EXIT_CODE} if any input frame was unreadable "
+    "and skipped (the outputs are still written); without it such a run exits 0 and counts "
+    "them in its summary.")]
 
 
 def twin_suffixes(on: str | None, off: str | None) -> tuple[str, str] | None:
@@ -58,3 +72,49 @@ def twin_suffixes(on: str | None, off: str | None) -> tuple[str, str] | None:
         raise ConfigError("--twin-on and --twin-off: give both (for example --twin-on _on "
                           "--twin-off _off)")
     return on, off
+
+
+def refuse_no_frame(n_frames: int, n_skipped: int, first_error: str | None) -> None:
+    """Refuse a run in which no frame could be read: it has nothing to write.
+
+    Parameters
+    ----------
+    n_frames : int
+        Input frames, skipped ones included.
+    n_skipped : int
+        Unreadable ones among them.
+    first_error : str or None
+        Why the first one was skipped.
+
+    Raises
+    ------
+    InputImageError
+        If no frame was usable (including when the inputs hold no frame at all).
+    """
+    from lasercal.errors import InputImageError
+
+    if n_frames == 0:
+        raise InputImageError("no frame in the inputs (an empty or unreadable video?); nothing "
+                              "written")
+    if n_skipped == n_frames:
+        raise InputImageError(f"no usable frame: all {n_frames} input frame(s) were unreadable "
+                              f"(first: {first_error}); nothing written")
+
+
+def check_strict(strict: bool, n_skipped: int, n_frames: int) -> None:
+    """With ``--strict``, end a run that skipped frames with exit :data:`SKIPPED_EXIT_CODE`.
+
+    Call it after the outputs are written and the summary printed.
+
+    Parameters
+    ----------
+    strict : bool
+        The ``--strict`` flag.
+    n_skipped, n_frames : int
+        Skipped and all input frames.
+    """
+    from lasercal.cli._common import die
+
+    if strict and n_skipped:
+        die(f"--strict: {n_skipped} of {n_frames} input frame(s) skipped (unreadable); the "
+            "outputs were written", code=SKIPPED_EXIT_CODE)

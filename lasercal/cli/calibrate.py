@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from lasercal.cli._options import JsonOption, QuietOption
+from lasercal.cli._options import ForceOption, JsonOption, QuietOption
 
 __all__ = ["calibrate"]
 
@@ -24,7 +24,7 @@ def calibrate(
     out: Annotated[Path, typer.Option("--out", "-o", help="Rig file to write.")] = Path("rig.yaml"),
     report: Annotated[Path | None, typer.Option(
         help="Folder for the report: per-view error, residuals and coverage PNGs, "
-        "summary.json (and the corner cache).")] = None,
+        "summary.json (and the corner cache); replaced as a whole.")] = None,
     camera: Annotated[Path | None, typer.Option(
         exists=True, dir_okay=False, help="Reuse the intrinsics of this rig file "
         "(laser-only runs).")] = None,
@@ -56,6 +56,7 @@ def calibrate(
         help="Camera's forward offset from the robot origin, metres.")] = 0.0,
     mount_pitch: Annotated[float, typer.Option(
         help="Camera pitch, degrees, positive looking down.")] = 0.0,
+    force: ForceOption = False,
     quiet: QuietOption = False,
     json_out: JsonOption = False,
 ) -> None:
@@ -65,6 +66,7 @@ def calibrate(
     --report report/
     """
     import math
+    from contextlib import nullcontext
 
     from lasercal.calib import pipeline as calibration
     from lasercal.calib.board import BoardConfig
@@ -73,6 +75,7 @@ def calibrate(
     from lasercal.errors import ConfigError, InputImageError
     from lasercal.frames import Mount
     from lasercal.io import rigfile
+    from lasercal.io.outdir import output_folder
 
     silent = quiet or json_out
     written: list[Path] = []
@@ -80,21 +83,29 @@ def calibrate(
         raise ConfigError(f"--detector {detector!r}: expected auto, classic or sb")
     if not out.parent.exists():
         raise InputImageError(f"{out}: folder {out.parent} does not exist")
+    # the report folder is written aside and moved into place whole; the corner cache in it
+    # is carried over into the new one (the run reads and extends it)
+    folder = nullcontext(None) if report is None else output_folder(
+        report, command="calibrate", force=force,
+        keep=[calibration.CORNER_CACHE_NAME] if cache else [])
     with report_warnings(quiet=silent) as messages:
-        result = calibration.run_calibration(
-            board=calibration.parse_board(board, square), checkerboard=checkerboard,
-            camera=camera, stripes=stripes, known_distances=known_distances, report=report,
-            cache="auto" if cache else None,
-            # detector is one of auto, classic, sb (checked above); mypy sees a str
-            board_config=BoardConfig(detector=detector),  # type: ignore[arg-type]
-            intrinsics_config=IntrinsicsConfig(fix_k3=not free_k3, rational=rational,
-                                               reject_outliers=reject),
-            progress=lambda items, total: progress(items, total=total, quiet=silent,
-                                                   label="detecting corners"),
-            mount=None if mount_height is None else Mount(
-                height_m=mount_height, x_m=mount_x, pitch_rad=math.radians(mount_pitch)))
-        if report is not None:
-            written = calibration.write_report(result, report)
+        with folder as report_tmp:
+            result = calibration.run_calibration(
+                board=calibration.parse_board(board, square), checkerboard=checkerboard,
+                camera=camera, stripes=stripes, known_distances=known_distances,
+                report=report_tmp, cache="auto" if cache else None,
+                # detector is one of auto, classic, sb (checked above); mypy sees a str
+                board_config=BoardConfig(detector=detector),  # type: ignore[arg-type]
+                intrinsics_config=IntrinsicsConfig(fix_k3=not free_k3, rational=rational,
+                                                   reject_outliers=reject),
+                progress=lambda items, total: progress(items, total=total, quiet=silent,
+                                                       label="detecting corners"),
+                mount=None if mount_height is None else Mount(
+                    height_m=mount_height, x_m=mount_x, pitch_rad=math.radians(mount_pitch)))
+            if report is not None and report_tmp is not None:
+                written = [report / p.relative_to(report_tmp)
+                           for p in calibration.write_report(result, report_tmp)]
+        # the rig file last, once its report is in place
         if result.rig is not None:
             rigfile.save_rig(out, result.rig)
     if json_out:

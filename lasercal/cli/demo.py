@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from lasercal.cli._options import QuietOption
+from lasercal.cli._options import ForceOption, QuietOption
 
 from lasercal.cli._common import console, emit_json, progress, report_warnings
 
@@ -20,6 +20,7 @@ def demo(
     data: Annotated[Path | None, typer.Option(
         exists=True, file_okay=False, help="A data folder laid out like calib_data/ "
         "(default: the bundled one).")] = None,
+    force: ForceOption = False,
     quiet: QuietOption = False,
     json_out: Annotated[bool, typer.Option(
         "--json", metavar="", help="Print the figures as JSON.")] = False,
@@ -39,7 +40,7 @@ def demo(
         return progress(items, total=total, label=label, quiet=quiet)
 
     with report_warnings(quiet=quiet) as warned:
-        result = run_demo(data, out, progress=bar)
+        result = run_demo(data, out, progress=bar, force=force)
     if json_out:
         emit_json({**result.summary, "warnings": warned,
                    "files": {k: str(v) for k, v in result.files.items()}})

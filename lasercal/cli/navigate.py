@@ -9,10 +9,12 @@ import typer
 
 from lasercal.cli._options import (
     CropOption,
+    ForceOption,
     JsonOption,
     OrientationOption,
     PresetOption,
     QuietOption,
+    StrictOption,
     TwinOffOption,
     TwinOnOption,
 )
@@ -36,42 +38,51 @@ def navigate(
     crop: CropOption = True,
     twin_on: TwinOnOption = None,
     twin_off: TwinOffOption = None,
+    force: ForceOption = False,
+    strict: StrictOption = False,
     quiet: QuietOption = False,
     json_out: JsonOption = False,
 ) -> None:
     """Per frame: points, obstacles, decision and wheel commands; the dead-reckoned path; plot.
 
+    The output folder is replaced as a whole, and only by a run that read at least one frame.
+    Exit codes: 0 done (skipped frames are counted in the summary); 2 error (the folder is
+    left as it was); 3 with --strict, when frames were skipped (the outputs are written).
+
     Example: lasercal navigate 'run/*.png' --calib rig.yaml -o nav/
     """
     from lasercal.cli._common import console, emit_json, report_warnings
-    from lasercal.cli._options import twin_suffixes
-    from lasercal.errors import LasercalError
+    from lasercal.cli._options import check_strict, refuse_no_frame, twin_suffixes
     from lasercal.io import rigfile
+    from lasercal.io.outdir import output_folder
     from lasercal.nav.replay import replay_sequence
     from lasercal.sensing.reconstruct import iter_frames
 
     silent = quiet or json_out
     twin = twin_suffixes(twin_on, twin_off)
     rig = rigfile.load_laser_rig(calib)
-    with report_warnings(quiet=silent):
+    with report_warnings(quiet=silent), \
+            output_folder(out, command="navigate", force=force) as tmp:
         result = replay_sequence(iter_frames(frames, twin=twin), rig, fps=fps, preset=preset,
                                  orientation=orientation, crop_to_plane=crop)
-    if not result.frames:
-        raise LasercalError("no readable frame among the inputs")
-    out.mkdir(parents=True, exist_ok=True)
-    files = _write(out, result)
+        n_skipped = len(result.skipped)
+        n_all = len(result.frames) + n_skipped
+        refuse_no_frame(n_all, n_skipped, result.skipped[0][1] if result.skipped else None)
+        files = _write(tmp, result)
     counts: dict[str, int] = {}
     for f in result.frames:
         counts[f.decision.kind.value] = counts.get(f.decision.kind.value, 0) + 1
-    summary = {"frames": len(result.frames), "skipped": [list(s) for s in result.skipped],
-               "decisions": counts, "final_pose": [round(float(v), 4) for v in result.poses[-1]],
-               "files": files}
+    summary = {"frames": len(result.frames), "n_skipped": n_skipped,
+               "skipped": [list(s) for s in result.skipped], "decisions": counts,
+               "final_pose": [round(float(v), 4) for v in result.poses[-1]], "files": files}
     if json_out:
         emit_json(summary)
     elif not quiet:
-        console.print(f"{len(result.frames)} frames: "
+        console.print(f"{len(result.frames)} frames"
+                      + (f" ({n_skipped} skipped, unreadable)" if n_skipped else "") + ": "
                       + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
                       + f"; wrote {', '.join(files)} to {out}")
+    check_strict(strict, n_skipped, n_all)
 
 
 def _write(out: Path, result: ReplayResult) -> list[str]:
@@ -82,26 +93,25 @@ def _write(out: Path, result: ReplayResult) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from lasercal.io.atomic import atomic_path, atomic_write_text
     from lasercal.io.pointcloud import write_points_ply
     from lasercal.nav.replay import commands_csv
     from lasercal.plots.nav import plot_path
 
-    atomic_write_text(out / "commands.csv", commands_csv(result))
-    atomic_write_text(out / "trajectory.csv", "step,x,y,theta\n" + "".join(
-        f"{i},{p[0]:.5f},{p[1]:.5f},{p[2]:.5f}\n" for i, p in enumerate(result.poses)))
+    (out / "commands.csv").write_text(commands_csv(result), encoding="utf-8")
+    (out / "trajectory.csv").write_text("step,x,y,theta\n" + "".join(
+        f"{i},{p[0]:.5f},{p[1]:.5f},{p[2]:.5f}\n" for i, p in enumerate(result.poses)),
+        encoding="utf-8")
     lines = [json.dumps({"frame": i, "name": f.name, "n_points": f.n_points,
                          "obstacles": list(f.obstacles), "target_robot": f.target_robot,
                          **f.decision.as_dict(), "omega_l": f.command.omega_l,
                          "omega_r": f.command.omega_r})
              for i, f in enumerate(result.frames)]
-    atomic_write_text(out / "decisions.jsonl", "\n".join(lines) + "\n")
+    (out / "decisions.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
     write_points_ply(out / "points.ply", result.p_cam, result.uv, result.frame, result.sigma_z)
     fig, ax = plt.subplots(figsize=(7, 5))
     plot_path(ax, result.poses, decisions=[f.decision.kind.value for f in result.frames],
-                  points_world=result.points_world)
+              points_world=result.points_world)
     ax.set_title("dead-reckoned path from the commands")
-    with atomic_path(out / "birdseye.png") as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    fig.savefig(out / "birdseye.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     return ["commands.csv", "trajectory.csv", "decisions.jsonl", "points.ply", "birdseye.png"]

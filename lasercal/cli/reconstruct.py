@@ -9,10 +9,12 @@ import typer
 
 from lasercal.cli._options import (
     CropOption,
+    ForceOption,
     JsonOption,
     OrientationOption,
     PresetOption,
     QuietOption,
+    StrictOption,
     TwinOffOption,
     TwinOnOption,
 )
@@ -34,16 +36,23 @@ def reconstruct(
     crop: CropOption = True,
     twin_on: TwinOnOption = None,
     twin_off: TwinOffOption = None,
+    force: ForceOption = False,
+    strict: StrictOption = False,
     quiet: QuietOption = False,
     json_out: JsonOption = False,
 ) -> None:
     """Reconstruct every frame and write points.ply, frames.jsonl, map.ply/.pcd, occupancy, plot.
 
+    The output folder is replaced as a whole, and only by a run that read at least one frame.
+    Exit codes: 0 done (skipped frames are counted in the summary); 2 error (the folder is
+    left as it was); 3 with --strict, when frames were skipped (the outputs are written).
+
     Example: lasercal reconstruct 'run/*.png' --calib rig.yaml -o recon/ --poses poses.csv
     """
     from lasercal.cli._common import emit_json, progress, report_warnings
-    from lasercal.cli._options import twin_suffixes
+    from lasercal.cli._options import check_strict, refuse_no_frame, twin_suffixes
     from lasercal.io import rigfile
+    from lasercal.io.outdir import output_folder
     from lasercal.io.poses import read_poses
     from lasercal.sensing.reconstruct import ReconstructConfig, iter_frames, write_reconstruction
     from lasercal.sensing.reconstruct import reconstruct as run
@@ -53,17 +62,21 @@ def reconstruct(
     config = ReconstructConfig(preset=preset, orientation=orientation, crop_to_plane=crop)
     rig = rigfile.load_laser_rig(calib)
     pose_table = None if poses is None else read_poses(poses)
-    with report_warnings(quiet=silent) as messages:
+    with report_warnings(quiet=silent) as messages, \
+            output_folder(out, command="reconstruct", force=force) as tmp:
         frames = progress(iter_frames(inputs, twin=twin), total=None, label="reconstruct",
                           quiet=silent)
         rec = run(frames, rig, poses=pose_table, config=config)
-        files = write_reconstruction(out, rec)
+        refuse_no_frame(len(rec.frames), rec.n_skipped,
+                        next((f.error for f in rec.frames if f.error), None))
+        files = [out / f.relative_to(tmp) for f in write_reconstruction(tmp, rec)]
     summary = rec.summary() | {"out": str(out), "files": [str(f) for f in files],
                                "warnings": messages}
     if json_out:
         emit_json(summary)
     elif not quiet:
         _table(summary)
+    check_strict(strict, rec.n_skipped, len(rec.frames))
 
 
 def _table(summary: dict[str, Any]) -> None:

@@ -7,7 +7,7 @@ from typing import Annotated, Any, cast
 
 import typer
 
-from lasercal.cli._options import JsonOption, QuietOption
+from lasercal.cli._options import ForceOption, JsonOption, QuietOption
 
 __all__ = ["simulate"]
 
@@ -27,14 +27,17 @@ def simulate(
     frame_scale: Annotated[float, typer.Option(
         min=0.05, max=4.0, help="Scale of the rig's image size (0.5: 640x480 -> 320x240).")
     ] = 0.5,
-    time_limit: Annotated[float, typer.Option(min=0.1, help="Simulated seconds.")] = 60.0,
+    time_limit: Annotated[float, typer.Option(
+        min=0.1, max=3600.0, help="Simulated seconds (at most an hour).")] = 60.0,
     seed: Annotated[int, typer.Option(help="Seed of render noise and wheel slip.")] = 0,
-    slip: Annotated[float, typer.Option(min=0.0, help="Relative wheel-speed noise.")] = 0.0,
+    slip: Annotated[float, typer.Option(
+        min=0.0, max=1.0, help="Relative wheel-speed noise.")] = 0.0,
     frames: Annotated[bool, typer.Option(
         "--frames", metavar="",
         help="Also save rendered frames (frames/*.png) and frames.mp4.")] = False,
     frame_every: Annotated[int, typer.Option(min=1, help="With --frames: keep every n-th.")
     ] = 3,
+    force: ForceOption = False,
     quiet: QuietOption = False,
     json_out: JsonOption = False,
 ) -> None:
@@ -45,6 +48,7 @@ def simulate(
     from lasercal.cli._common import console, emit_json
     from lasercal.errors import LasercalError
     from lasercal.io import rigfile
+    from lasercal.io.outdir import output_folder
     from lasercal.io.worldfile import load_world
     from lasercal.sim import loop as sim
     from lasercal.sim.outputs import sim_summary, write_sim_outputs
@@ -64,9 +68,9 @@ def simulate(
     config = sim.SimConfig(planner=cast(Any, planner), sensor=cast(Any, sensor),
                            frame_scale=frame_scale, time_limit_s=time_limit, rng=seed,
                            wheel_slip=slip, keep_frames=frame_every if frames else 0)
-    result = sim.simulate(scene, rig, config=config)
-    out.mkdir(parents=True, exist_ok=True)
-    files = write_sim_outputs(out, result, frames=frames)
+    with output_folder(out, command="simulate", force=force) as tmp:
+        result = sim.simulate(scene, rig, config=config)
+        files = write_sim_outputs(tmp, result, frames=frames)
     summary = {**sim_summary(result), "world": str(path), "files": files}
     if json_out:
         emit_json(summary)

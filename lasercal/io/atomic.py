@@ -1,4 +1,8 @@
-"""Atomic file output: write beside the target, then rename, so no reader sees half a file."""
+"""Atomic file output: write beside the target, then rename, so no reader sees half a file.
+
+Use it for single files (a rig file); a folder of outputs that must change as one unit goes
+through :mod:`lasercal.io.outdir`.
+"""
 
 from __future__ import annotations
 

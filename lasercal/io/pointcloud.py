@@ -20,8 +20,11 @@ from numpy.typing import ArrayLike, NDArray
 from lasercal.errors import ConfigError
 from lasercal.io.atomic import atomic_path
 
-__all__ = ["FusionConfig", "fuse_points", "read_points_ply", "write_point_cloud",
-           "write_points_ply"]
+__all__ = ["POINT_MAX_ABS_M", "FusionConfig", "fuse_points", "read_points_ply",
+           "write_point_cloud", "write_points_ply"]
+
+POINT_MAX_ABS_M = 1e6
+_MAX_VOXELS = 2**31 - 1     # open3d indexes voxels with 32-bit integers
 
 _PLY_FIELDS = [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("u", "<f4"), ("v", "<f4"),
                ("frame", "<i4"), ("sigma_z", "<f4")]
@@ -134,7 +137,13 @@ def fuse_points(points: ArrayLike, *, config: FusionConfig | None = None) -> NDA
     Returns
     -------
     (M, 3) float array
-        The cleaned cloud, ``M <= N``.
+        The cleaned cloud, ``M <= N``; rows with a non-finite coordinate are dropped.
+
+    Raises
+    ------
+    ConfigError
+        If a point lies beyond :data:`POINT_MAX_ABS_M` of the origin, or the cloud spans more
+        voxels a side than open3d's voxel grid can index.
     """
     import open3d as o3d
 
@@ -143,6 +152,7 @@ def fuse_points(points: ArrayLike, *, config: FusionConfig | None = None) -> NDA
     p = p[np.all(np.isfinite(p), axis=1)]
     if len(p) == 0:
         return p
+    _check_extent(p, cfg.voxel_m)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
     if cfg.voxel_m > 0:
         cloud = cloud.voxel_down_sample(cfg.voxel_m)
@@ -150,6 +160,19 @@ def fuse_points(points: ArrayLike, *, config: FusionConfig | None = None) -> NDA
         cloud, _ = cloud.remove_statistical_outlier(nb_neighbors=cfg.nb_neighbors,
                                                     std_ratio=cfg.std_ratio)
     return np.asarray(cloud.points, dtype=np.float64)
+
+
+def _check_extent(p: NDArray[np.float64], voxel_m: float) -> None:
+    """Refuse absurd clouds here, before open3d fails on them with a bare RuntimeError."""
+    far = float(np.max(np.abs(p)))
+    if far > POINT_MAX_ABS_M:
+        raise ConfigError(f"fuse_points: a point lies {far:.3g} m from the origin, beyond the "
+                          f"limit of {POINT_MAX_ABS_M:g} m; check the poses' units")
+    span = float(np.max(np.ptp(p, axis=0)))
+    if voxel_m > 0 and span / voxel_m + 1 >= _MAX_VOXELS:   # open3d pads half a voxel a side
+        raise ConfigError(f"fuse_points: the cloud spans {span:.3g} m, {span / voxel_m:.3g} "
+                          f"voxels of {voxel_m:g} m; over open3d's limit of {_MAX_VOXELS}; "
+                          "use a larger voxel_m")
 
 
 def write_point_cloud(path: str | os.PathLike[str], points: ArrayLike) -> None:

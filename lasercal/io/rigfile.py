@@ -5,6 +5,10 @@ The top-level keys ``image_width``, ``image_height``, ``camera_name``, ``camera_
 ``projection_matrix`` are exactly ROS's camera_info YAML, so ROS tools read the file as it is.
 lasercal adds ``format_version``, ``mount``, ``laser_plane``, ``camera_quality`` and
 ``provenance``; ``docs/rig-file.md`` documents every key.
+
+Reading checks every key's type and the image size (at most :data:`RIG_MAX_SIDE_PX` a side and
+:data:`RIG_MAX_PIXELS` in all) before anything is built from the rig; the text is read by
+:mod:`lasercal.io.yaml_reader` (no anchors or aliases), and the writer never emits them.
 """
 
 from __future__ import annotations
@@ -21,13 +25,18 @@ from lasercal.camera import DISTORTION_LENGTHS, Camera
 from lasercal.errors import RigFileError
 from lasercal.frames import Mount
 from lasercal.io.atomic import atomic_path, atomic_write_text
+from lasercal.io.yaml_reader import loads_yaml, read_yaml_text
 from lasercal.laser_plane import LaserPlane
 from lasercal.rig import Rig
 
-__all__ = ["RIG_FORMAT_VERSION", "dumps_rig", "load_laser_rig", "load_rig", "loads_rig",
-           "rig_to_dict", "save_rig", "save_rig_opencv"]
+__all__ = ["RIG_FORMAT_VERSION", "RIG_MAX_PIXELS", "RIG_MAX_SIDE_PX", "dumps_rig",
+           "load_laser_rig", "load_rig", "loads_rig", "rig_to_dict", "save_rig",
+           "save_rig_opencv"]
 
 RIG_FORMAT_VERSION = 1
+RIG_MAX_SIDE_PX = 20_000
+# as lasercal.sensing.images.ImageLimits: a rig whose frames would all be refused is refused
+RIG_MAX_PIXELS = 50_000_000
 _COV_ORDER = ["tilt_rad", "baseline_m", "roll_rad"]
 
 
@@ -120,7 +129,15 @@ def dumps_rig(rig: Rig) -> str:
     str
         YAML; leaf lists in flow style so matrices stay on one line.
     """
-    return yaml.safe_dump(rig_to_dict(rig), sort_keys=False, default_flow_style=None, width=100)
+    return yaml.dump(rig_to_dict(rig), Dumper=_NoAliasDumper, sort_keys=False,
+                     default_flow_style=None, width=100)
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """Writes a value shared in memory out in full each time: rig files hold no aliases."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 def save_rig(path: str | os.PathLike[str], rig: Rig) -> None:
@@ -152,11 +169,7 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
         non-finite; the message names the file and the key.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise RigFileError(f"{path}: cannot read the rig file ({err.strerror})") from None
-    return loads_rig(text, source=str(path))
+    return loads_rig(read_yaml_text(path, error=RigFileError, what="rig file"), source=str(path))
 
 
 def load_laser_rig(path: str | os.PathLike[str]) -> Rig:
@@ -201,23 +214,24 @@ def loads_rig(text: str, *, source: str = "rig file") -> Rig:
     Raises
     ------
     RigFileError
+        Naming the source and the key: invalid YAML (with its line), anchors or aliases, a
+        missing key, a value of the wrong type, shape or size, or a non-finite number. The
+        image size is checked first, before anything per pixel could be allocated.
     """
-    try:
-        y = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise RigFileError(f"{source}: not valid YAML{where}") from None
+    y = loads_yaml(text, source=source, error=RigFileError)
     if not isinstance(y, dict):
         raise RigFileError(f"{source}: expected a mapping of rig keys at the top level")
     r = _Reader(y, source)
-    width = r.positive_int("image_width")
-    height = r.positive_int("image_height")
+    width, height = _read_size(r)
+    if "format_version" in y:
+        r.positive_int("format_version")
     K = r.matrix("camera_matrix", (3, 3))
     dist = r.matrix("distortion_coefficients", None).ravel()
     if dist.size not in DISTORTION_LENGTHS:
         raise r.error("distortion_coefficients", f"has {dist.size} values, expected 5, 8 or 12")
     name = y.get("camera_name", "camera")
+    if not isinstance(name, str | int | float) or isinstance(name, bool):
+        raise r.error("camera_name", f"is {name!r}, expected a name")
     try:
         camera = Camera(K=K, dist=dist, width=width, height=height, name=str(name))
     except ValueError as err:
@@ -225,8 +239,22 @@ def loads_rig(text: str, *, source: str = "rig file") -> Rig:
     mount = _read_mount(r)
     laser, cov, quality = _read_laser(r)
     return Rig(camera=camera, laser=laser, mount=mount, laser_cov=cov,
-               camera_quality=dict(y.get("camera_quality") or {}), laser_quality=quality,
-               provenance=dict(y.get("provenance") or {}))
+               camera_quality=r.mapping("camera_quality"), laser_quality=quality,
+               provenance=r.mapping("provenance"))
+
+
+def _read_size(r: _Reader) -> tuple[int, int]:
+    """``(width, height)`` within :data:`RIG_MAX_SIDE_PX` a side and :data:`RIG_MAX_PIXELS`."""
+    width = r.positive_int("image_width")
+    height = r.positive_int("image_height")
+    for key, side in (("image_width", width), ("image_height", height)):
+        if side > RIG_MAX_SIDE_PX:
+            raise r.error(key, f"is {side}, over the limit of {RIG_MAX_SIDE_PX} px")
+    if width * height > RIG_MAX_PIXELS:
+        raise r.error("image_width", f"x image_height is {width}x{height} = "
+                                     f"{width * height / 1e6:.0f} Mpx, over the limit of "
+                                     f"{RIG_MAX_PIXELS // 1_000_000} Mpx")
+    return width, height
 
 
 def _read_mount(r: _Reader) -> Mount:
@@ -234,7 +262,7 @@ def _read_mount(r: _Reader) -> Mount:
     if m is None:
         return Mount()
     if not isinstance(m, dict):
-        raise r.error("mount", "is not a mapping")
+        raise r.error("mount", f"is {_short(m)}, expected a mapping")
     sub = _Reader(m, r.source, prefix="mount.")
     return Mount(height_m=sub.number("height_m", 0.25), x_m=sub.number("x_m", 0.0),
                  y_m=sub.number("y_m", 0.0), pitch_rad=math.radians(sub.number("pitch_deg", 0.0)))
@@ -245,10 +273,12 @@ def _read_laser(r: _Reader) -> tuple[LaserPlane | None, np.ndarray | None, dict[
     if lp is None:
         return None, None, {}
     if not isinstance(lp, dict):
-        raise r.error("laser_plane", "is not a mapping")
+        raise r.error("laser_plane", f"is {_short(lp)}, expected a mapping")
     sub = _Reader(lp, r.source, prefix="laser_plane.")
     if "normal" in lp:
         n = sub.vector("normal", 3)
+        if np.max(np.abs(n)) > 1e150:     # its squared length would overflow
+            raise sub.error("normal", f"is {n.tolist()}, too long to normalise")
         if np.linalg.norm(n) < 1e-9:
             raise sub.error("normal", "is zero; a plane needs a non-zero normal")
         plane = LaserPlane(n=n, k=sub.number("offset_m"))
@@ -267,10 +297,7 @@ def _read_laser(r: _Reader) -> tuple[LaserPlane | None, np.ndarray | None, dict[
     cov = None
     if "covariance" in lp:
         cov = sub.matrix("covariance", (3, 3))
-    quality = lp.get("quality") or {}
-    if not isinstance(quality, dict):
-        raise sub.error("quality", "is not a mapping")
-    return plane, cov, dict(quality)
+    return plane, cov, sub.mapping("quality")
 
 
 class _Reader:
@@ -288,10 +315,19 @@ class _Reader:
             raise self.error(key, "is missing")
         return self.y[key]
 
+    def mapping(self, key: str) -> dict[str, Any]:
+        """An optional free-form block (quality, provenance); absent or null: empty."""
+        v = self.y.get(key)
+        if v is None:
+            return {}
+        if not isinstance(v, dict):
+            raise self.error(key, f"is {_short(v)}, expected a mapping")
+        return dict(v)
+
     def positive_int(self, key: str) -> int:
         v = self._get(key)
         if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
-            raise self.error(key, f"is {v!r}, expected a positive integer")
+            raise self.error(key, f"is {_short(v)}, expected a positive integer")
         return v
 
     def number(self, key: str, default: float | None = None) -> float:
@@ -299,7 +335,7 @@ class _Reader:
             return default
         v = self._get(key)
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.error(key, f"is {v!r}, expected a finite number")
+            raise self.error(key, f"is {_short(v)}, expected a finite number")
         return float(v)
 
     def vector(self, key: str, n: int) -> np.ndarray:
@@ -314,9 +350,9 @@ class _Reader:
         if not isinstance(m, dict) or "data" not in m:
             raise self.error(key, "is not a mapping with rows, cols and data")
         data = m["data"]
-        rows, cols = m.get("rows"), m.get("cols")
-        if not isinstance(data, list) or not isinstance(rows, int) or not isinstance(cols, int):
-            raise self.error(key, "needs integer rows and cols and a list of data")
+        rows, cols = _count(m.get("rows")), _count(m.get("cols"))
+        if not isinstance(data, list) or rows is None or cols is None:
+            raise self.error(key, "needs positive integer rows and cols and a list of data")
         if shape is not None and (rows, cols) != shape:
             raise self.error(key, f"is {rows}x{cols}, expected {shape[0]}x{shape[1]}")
         if len(data) != rows * cols:
@@ -329,6 +365,18 @@ class _Reader:
         if not ok or not np.all(np.isfinite(arr)):
             raise self.error(key, "has a value that is not a finite number")
         return arr
+
+
+def _count(value: Any) -> int | None:
+    """``value`` if it is a positive integer (not a bool), else None."""
+    ok = isinstance(value, int) and not isinstance(value, bool) and value > 0
+    return value if ok else None
+
+
+def _short(value: Any) -> str:
+    """``repr`` cut to one short line, for messages about values of any size."""
+    text = repr(value).replace("\n", " ")
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def save_rig_opencv(path: str | os.PathLike[str], rig: Rig) -> None:

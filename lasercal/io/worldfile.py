@@ -16,19 +16,21 @@ Schema (every field but ``cylinders``/``boxes``/``walls`` entries' geometry is o
 
 World frame W: metres, z up, floor at z = 0; the robot's start heading is in degrees in the file
 and radians in :class:`~lasercal.scene.RobotSpec`. Unknown keys are errors, so a typo is caught.
+The text is read by :mod:`lasercal.io.yaml_reader`: no anchors or aliases, at most 10 MB, in time
+linear in its size.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from lasercal.errors import WorldFileError
+from lasercal.io.yaml_reader import Located, loads_yaml_located, read_yaml_text
 from lasercal.scene import Box, Cylinder, RobotSpec, Target, Wall, World
 
 __all__ = ["dump_world", "load_world", "loads_world"]
@@ -36,31 +38,14 @@ __all__ = ["dump_world", "load_world", "loads_world"]
 _TOP = {"format_version", "floor", "robot", "target", "cylinders", "boxes", "walls", "rig"}
 
 
-@dataclass(frozen=True)
-class _Node:
-    """A YAML node with its 1-based line, for error messages."""
-
-    value: Any
-    line: int
-
-
-def _convert(node: yaml.Node) -> _Node:
-    line = node.start_mark.line + 1
-    if isinstance(node, yaml.MappingNode):
-        return _Node({k.value: _convert(v) for k, v in node.value}, line)
-    if isinstance(node, yaml.SequenceNode):
-        return _Node([_convert(v) for v in node.value], line)
-    return _Node(yaml.safe_load(yaml.serialize(node)), line)
-
-
 class _Fields:
     """Typed access to one mapping of the world file."""
 
-    def __init__(self, node: _Node, where: str, source: str, allowed: set[str]) -> None:
+    def __init__(self, node: Located, where: str, source: str, allowed: set[str]) -> None:
         self.source, self.where, self.line = source, where, node.line
         if not isinstance(node.value, dict):
             raise self.error(node, "expected a mapping")
-        self.map: dict[str, _Node] = node.value
+        self.map: dict[str, Located] = node.value
         for key, child in self.map.items():
             if key not in allowed:
                 raise self.error(child, f"unknown field '{key}' (expected one of "
@@ -69,7 +54,7 @@ class _Fields:
     def missing(self, key: str) -> WorldFileError:
         return WorldFileError(f"{self.source}:{self.line}: {self.where}: missing field '{key}'")
 
-    def error(self, node: _Node, problem: str) -> WorldFileError:
+    def error(self, node: Located, problem: str) -> WorldFileError:
         return WorldFileError(f"{self.source}:{node.line}: {self.where}: {problem}")
 
     def number(self, key: str, default: float | None = None, *, positive: bool = False) -> float:
@@ -130,15 +115,10 @@ def loads_world(text: str, *, source: str = "world file") -> World:
     WorldFileError
         Naming the source, the line and the field.
     """
-    try:
-        root = yaml.compose(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise WorldFileError(f"{source}{line}: not valid YAML") from None
+    root = loads_yaml_located(text, source=source, error=WorldFileError)
     if root is None:
         raise WorldFileError(f"{source}: the file is empty")
-    top = _Fields(_convert(root), "world", source, _TOP)
+    top = _Fields(root, "world", source, _TOP)
     floor = (_Fields(top.map["floor"], "floor", source, {"albedo"}).number("albedo", 0.35)
              if "floor" in top.map else 0.35)
     robot = RobotSpec()
@@ -214,10 +194,7 @@ def load_world(path: str | os.PathLike[str]) -> World:
     WorldFileError
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise WorldFileError(f"{path}: cannot read the world file ({err.strerror})") from None
+    text = read_yaml_text(path, error=WorldFileError, what="world file")
     world = loads_world(text, source=str(path))
     if world.rig is not None:
         world = World(floor_albedo=world.floor_albedo, boxes=world.boxes, cylinders=world.cylinders,

@@ -153,6 +153,7 @@ def replay_sequence(
         cmd, dec, goal = run.step(item.image, fm, 1.0 / fps)
         run.frames.append(ReplayFrame(item.name, i / fps, len(det.uv), int(tri.valid.sum()),
                                       tuple(o.to_dict() for o in fm.obstacles), dec, cmd, goal))
+    pipe.finish()
     return run.result()
 
 

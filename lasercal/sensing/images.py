@@ -5,15 +5,29 @@ the file edge, and nowhere else. Inputs given on a command line may be image fil
 glob patterns or video files; :func:`iter_images` expands them in natural sorted order
 (``sample2`` before ``sample10``). A laser-off twin frame lets the stripe detector subtract the
 scene (:func:`lasercal.sensing.stripe.detect_stripe`); :func:`pair_twins` matches them by name.
+
+Inputs are checked before they cost memory: an image's size is read from its file header
+(:func:`image_header_size`) and a video's from its container, and anything above
+:class:`ImageLimits` (50 megapixels, 20000 px a side by default) is refused before a pixel is
+decoded. Each file is used once, whichever folders and globs name it, and a symlink loop under a
+``**`` glob is reported, not followed. OpenCV's and ffmpeg's own messages on stderr are kept off
+the terminal while lasercal reads files; they go to this module's logger at debug level.
 """
 
 from __future__ import annotations
 
 import glob
+import logging
 import os
 import re
+import struct
+import sys
+import tempfile
+import threading
 import warnings
-from collections.abc import Iterable, Iterator, Sequence
+import zlib
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -29,9 +43,11 @@ __all__ = [
     "TWIN_CONVENTIONS",
     "VIDEO_SUFFIXES",
     "ImageItem",
+    "ImageLimits",
     "TwinPairs",
     "expand_inputs",
     "find_twin",
+    "image_header_size",
     "iter_images",
     "load_image",
     "pair_twins",
@@ -46,6 +62,53 @@ TWIN_CONVENTIONS: dict[str, tuple[str, str]] = {
     "on_off": ("_on", "_off"),
     "b_a": ("-b", "-a"),  # sampleN-b laser on, sampleN-a off (a hobby range finder's naming)
 }
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ImageLimits:
+    """The largest image or video frame lasercal decodes.
+
+    A decoded frame takes ``3 * width * height`` bytes (twice that while BGR becomes RGB), while
+    its file may be tiny: a 1 MB PNG can declare 20000x20000 pixels and take 2.4 GB to decode.
+    The size is read from the header first and refused above these limits.
+
+    Attributes
+    ----------
+    max_pixels : int
+        Largest ``width * height`` (default 50 megapixels: about 300 MB while decoding).
+    max_side_px : int
+        Largest width or height, pixels.
+
+    Raises
+    ------
+    ConfigError
+        When a limit is not a positive integer.
+
+    Examples
+    --------
+    >>> ImageLimits(max_pixels=200_000_000).max_side_px
+    20000
+    """
+
+    max_pixels: int = 50_000_000
+    max_side_px: int = 20_000
+
+    def __post_init__(self) -> None:
+        for name in ("max_pixels", "max_side_px"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ConfigError(f"{name}: expected a positive integer, got {value!r}")
+
+    def check(self, name: str, width: int, height: int) -> None:
+        """Raise :class:`InputImageError` naming ``name`` if ``width x height`` is too large."""
+        if width * height <= self.max_pixels and max(width, height) <= self.max_side_px:
+            return
+        raise InputImageError(
+            f"{name}: image is {width}x{height} ({width * height / 1e6:.1f} Mpx), above the "
+            f"limit of {self.max_pixels / 1e6:g} Mpx and {self.max_side_px} px a side; not "
+            "decoded (raise the limit with ImageLimits if the file is genuine)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +127,8 @@ class ImageItem:
         RGB pixels; None when the frame could not be read (``error`` says why).
     error : str or None
         Why the frame could not be read.
+    off : (H, W, 3) uint8 array or None
+        The laser-off twin, when :func:`iter_images` pairs twins and this frame has one.
     """
 
     name: str
@@ -71,6 +136,7 @@ class ImageItem:
     frame_index: int | None
     image: NDArray[np.uint8] | None
     error: str | None = None
+    off: NDArray[np.uint8] | None = None
 
 
 @dataclass(frozen=True)
@@ -95,16 +161,204 @@ def _natural_key(path: Path) -> list[object]:
     return [int(p) if p.isdigit() else p.lower() for p in parts]
 
 
-def load_image(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
-    """Read an image file as ``(H, W, 3) uint8`` RGB.
+def _png_size(data: bytes) -> tuple[int, int]:
+    """Width, height from a PNG's IHDR chunk; a CRC mismatch is refused, as libpng would."""
+    if len(data) < 33 or data[12:16] != b"IHDR":
+        raise InputImageError("corrupt PNG header: no IHDR chunk")
+    if zlib.crc32(data[12:29]) != struct.unpack(">I", data[29:33])[0]:
+        raise InputImageError("corrupt PNG header: IHDR checksum mismatch")
+    w, h = struct.unpack(">II", data[16:24])
+    return w, h
+
+
+# SOF0-SOF15 start a frame header; C4 (DHT), C8 (JPG) and CC (DAC) share the range but do not
+_JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+_JPEG_NO_LENGTH = frozenset([0x01, *range(0xD0, 0xD9)])  # TEM, RST0-7, SOI
+
+
+def _jpeg_size(data: bytes) -> tuple[int, int]:
+    """Width, height from the first SOF marker, walking the segments after SOI."""
+    i = 2
+    while i + 4 <= len(data):
+        if data[i] != 0xFF:
+            break
+        marker = data[i + 1]
+        if marker == 0xFF:  # fill byte before a marker
+            i += 1
+            continue
+        if marker in _JPEG_NO_LENGTH:
+            i += 2
+            continue
+        if marker in _JPEG_SOF and i + 9 <= len(data):
+            h, w = struct.unpack(">HH", data[i + 5:i + 9])
+            return w, h
+        if marker in (0xD9, 0xDA):  # EOI or start of scan before any frame header
+            break
+        i += 2 + struct.unpack(">H", data[i + 2:i + 4])[0]
+    raise InputImageError("corrupt JPEG header: no frame (SOF) marker before the image data")
+
+
+def _bmp_size(data: bytes) -> tuple[int, int]:
+    """Width, height from a BMP's DIB header (negative height: rows stored top-down)."""
+    if len(data) < 26:
+        raise InputImageError("corrupt BMP header: file too short")
+    if struct.unpack("<I", data[14:18])[0] == 12:  # BITMAPCOREHEADER: 16-bit sizes
+        w, h = struct.unpack("<HH", data[18:22])
+    else:
+        w, h = struct.unpack("<ii", data[18:26])
+    return abs(w), abs(h)
+
+
+def _tiff_size(data: bytes) -> tuple[int, int]:
+    """Width, height from the first IFD's ImageWidth (256) and ImageLength (257) tags."""
+    e = "<" if data[:2] == b"II" else ">"
+    try:
+        (ifd,) = struct.unpack(e + "I", data[4:8])
+        (n,) = struct.unpack(e + "H", data[ifd:ifd + 2])
+        tags: dict[int, int] = {}
+        for k in range(n):
+            tag, kind = struct.unpack(e + "HH", data[ifd + 2 + 12 * k:ifd + 6 + 12 * k])
+            value = data[ifd + 10 + 12 * k:ifd + 14 + 12 * k]
+            short = kind == 3  # SHORT; otherwise LONG
+            tags[tag] = struct.unpack(e + ("H" if short else "I"), value[:2 if short else 4])[0]
+        return tags[256], tags[257]
+    except (struct.error, KeyError):
+        raise InputImageError("corrupt TIFF header: no image width and length in the first "
+                              "directory") from None
+
+
+def _webp_size(data: bytes) -> tuple[int, int]:
+    """Width, height from a WebP's first chunk (lossy VP8, lossless VP8L or extended VP8X)."""
+    chunk = data[12:16]
+    if chunk == b"VP8 " and len(data) >= 30:
+        w, h = struct.unpack("<HH", data[26:30])
+        return w & 0x3FFF, h & 0x3FFF
+    if chunk == b"VP8L" and len(data) >= 25:
+        (bits,) = struct.unpack("<I", data[21:25])
+        return 1 + (bits & 0x3FFF), 1 + ((bits >> 14) & 0x3FFF)
+    if chunk == b"VP8X" and len(data) >= 30:
+        return (1 + int.from_bytes(data[24:27], "little"),
+                1 + int.from_bytes(data[27:30], "little"))
+    raise InputImageError("corrupt WebP header: no VP8, VP8L or VP8X chunk")
+
+
+def _pnm_size(data: bytes) -> tuple[int, int]:
+    """Width, height from a PBM/PGM/PPM header (ASCII tokens, ``#`` comments)."""
+    tokens = re.sub(rb"#[^\n]*", b" ", data[:1024]).split()
+    if len(tokens) < 3 or not (tokens[1].isdigit() and tokens[2].isdigit()):
+        raise InputImageError("corrupt PNM header: no width and height after the magic number")
+    return int(tokens[1]), int(tokens[2])
+
+
+_HEADERS: tuple[tuple[Callable[[bytes], bool], Callable[[bytes], tuple[int, int]]], ...] = (
+    (lambda d: d[:8] == b"\x89PNG\r\n\x1a\n", _png_size),
+    (lambda d: d[:3] == b"\xff\xd8\xff", _jpeg_size),
+    (lambda d: d[:2] == b"BM", _bmp_size),
+    (lambda d: d[:4] in (b"II*\x00", b"MM\x00*"), _tiff_size),
+    (lambda d: d[:4] == b"RIFF" and d[8:12] == b"WEBP", _webp_size),
+    (lambda d: re.match(rb"P[1-6]\s", d[:3]) is not None, _pnm_size),
+)
+
+
+def image_header_size(data: bytes) -> tuple[int, int] | None:
+    """An image's ``(width, height)`` read from its file header, without decoding pixels.
+
+    The format is told by its magic number, not the file name: PNG (IHDR), JPEG (the first
+    SOF0-SOF15 marker), BMP, TIFF (first directory), WebP and PBM/PGM/PPM.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's bytes (at least its header).
+
+    Returns
+    -------
+    (int, int) or None
+        Width and height, pixels; None for another format (the caller decodes it with OpenCV and
+        checks the size afterwards).
+
+    Raises
+    ------
+    InputImageError
+        When the magic number is known but the header is corrupt (a PNG whose IHDR checksum
+        does not match, a JPEG with no frame marker, ...); the message does not name the file.
+
+    Examples
+    --------
+    >>> import cv2, numpy as np
+    >>> image_header_size(cv2.imencode(".png", np.zeros((3, 5), np.uint8))[1].tobytes())
+    (5, 3)
+    """
+    for matches, parse in _HEADERS:
+        if matches(data):
+            return parse(data)
+    return None
+
+
+@contextmanager
+def _quiet_opencv() -> Iterator[None]:
+    """Keep OpenCV's, ffmpeg's and the codecs' own messages off stderr; log them at debug level.
+
+    ffmpeg reads ``OPENCV_FFMPEG_LOGLEVEL`` when the first capture opens (``-8``: quiet; a value
+    the user set is kept); OpenCV's logger is silenced for the call. libpng, libtiff and OpenCV's
+    own AVI reader print with ``fprintf(stderr)``, which only a redirect of file descriptor 2
+    catches: that is done in the main thread only, since fd 2 belongs to the whole process and
+    two threads swapping it could leave it pointing at a closed file.
+    """
+    import cv2.utils.logging as cv_logging
+
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+    level = cv_logging.getLogLevel()
+    cv_logging.setLogLevel(cv_logging.LOG_LEVEL_SILENT)
+    try:
+        if threading.current_thread() is threading.main_thread():
+            with _stderr_to_debug_log():
+                yield
+        else:
+            yield
+    finally:
+        cv_logging.setLogLevel(level)
+
+
+@contextmanager
+def _stderr_to_debug_log() -> Iterator[None]:
+    """Point file descriptor 2 at a temporary file; log what was written there at debug level."""
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr at all: nothing to keep clean
+        saved = -1
+    if saved < 0:
+        yield
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            said = sink.read().decode("utf-8", "replace").strip()
+            if said:
+                _log.debug("OpenCV/ffmpeg said: %s", said)
+
+
+def load_image(path: str | os.PathLike[str], *,
+               limits: ImageLimits | None = None) -> NDArray[np.uint8]:
+    """Read an image file as ``(H, W, 3) uint8`` RGB, its size checked before decoding.
 
     Grey images are expanded to three equal channels; 16-bit images are scaled to 8 bits
-    (OpenCV's ``IMREAD_COLOR``).
+    (OpenCV's ``IMREAD_COLOR``). The size comes from the header (:func:`image_header_size`);
+    a format without a known header is decoded by OpenCV (whose own limit is 2**30 pixels) and
+    checked afterwards.
 
     Parameters
     ----------
     path : path-like
         An image file OpenCV can decode (PNG, JPEG, BMP, TIFF, ...).
+    limits : ImageLimits, optional
+        Largest size decoded; default :class:`ImageLimits` ``()`` (50 Mpx, 20000 px a side).
 
     Returns
     -------
@@ -114,29 +368,116 @@ def load_image(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
     Raises
     ------
     InputImageError
-        When the file is missing, is a folder, or cannot be decoded; the message names it.
+        When the file is missing, is a folder, is larger than ``limits``, has a corrupt header
+        or cannot be decoded; the message names it.
     """
     p = Path(path)
+    limits = ImageLimits() if limits is None else limits
     if not p.exists():
         raise InputImageError(f"{p}: no such file; check the path")
     if p.is_dir():
         raise InputImageError(f"{p}: is a folder, expected an image file")
     data = np.fromfile(p, dtype=np.uint8)  # imdecode: non-ASCII paths work everywhere
-    bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    try:
+        size = image_header_size(data.tobytes())
+    except InputImageError as err:
+        raise InputImageError(f"{p}: {err}; replace or remove the file") from None
+    if size is not None:
+        limits.check(str(p), *size)
+    bgr = _decode(p, data)
+    limits.check(str(p), bgr.shape[1], bgr.shape[0])
+    return np.ascontiguousarray(bgr[:, :, ::-1])
+
+
+def _decode(p: Path, data: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    try:
+        with _quiet_opencv():
+            bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    except cv2.error as err:  # OpenCV refuses sizes above its own CV_IO_MAX_IMAGE_PIXELS
+        raise InputImageError(f"{p}: OpenCV refused to decode it "
+                              f"({str(err).strip().splitlines()[-1]})") from None
     if bgr is None:
         raise InputImageError(
             f"{p}: cannot decode as an image (empty, truncated or not an image format OpenCV "
             "reads); replace or remove the file")
-    return np.ascontiguousarray(bgr[:, :, ::-1])
+    return np.asarray(bgr, dtype=np.uint8)
+
+
+def _has_magic(text: str) -> bool:
+    return any(ch in text for ch in "*?[")
+
+
+def _walk_dirs(base: Path, loops: list[str]) -> Iterator[Path]:
+    """``base`` and every folder below it, following symlinks but each real folder once.
+
+    A symlink to one of its own ancestors (a loop) is recorded in ``loops`` as ``link -> target``;
+    another link to a folder already walked is skipped silently (its files are already in).
+    Hidden folders are skipped, as ``glob`` does for ``**``.
+    """
+    seen = {os.path.realpath(base)}
+    for top, dirs, _ in os.walk(base, followlinks=True):
+        real_top = os.path.realpath(top)
+        keep = []
+        for d in sorted(dirs):
+            real = os.path.realpath(os.path.join(top, d))
+            if d.startswith("."):
+                continue
+            if real in seen:
+                if real == real_top or real_top.startswith(real + os.sep):
+                    loops.append(f"{os.path.join(top, d)} -> {real}")
+                continue
+            seen.add(real)
+            keep.append(d)
+        dirs[:] = keep
+        yield Path(top)
+
+
+def _glob(pattern: str, loops: list[str]) -> list[Path]:
+    """``glob.glob(pattern, recursive=True)``, except that ``**`` never walks a symlink loop."""
+    parts = Path(pattern).parts
+    if "**" not in parts:
+        return [Path(q) for q in glob.glob(pattern)]
+    i = parts.index("**")
+    head = str(Path(*parts[:i])) if i else "."
+    rest = str(Path(*parts[i + 1:])) if i + 1 < len(parts) else "*"
+    bases = [Path(q) for q in glob.glob(head)] if _has_magic(head) else [Path(head)]
+    out: list[Path] = []
+    for base in (b for b in bases if b.is_dir()):
+        for d in _walk_dirs(base, loops):
+            out += _glob(os.path.join(glob.escape(str(d)), rest), loops)
+    return out
+
+
+def _expand_one(arg: str | os.PathLike[str], wanted: tuple[str, ...]) -> list[Path]:
+    p = Path(arg)
+    loops: list[str] = []
+    if p.is_dir():
+        found = [q for q in p.iterdir() if q.is_file() and q.suffix.lower() in wanted]
+    elif p.exists():
+        found = [p]
+    elif _has_magic(str(arg)):
+        found = [q for q in _glob(str(arg), loops) if q.is_file() and q.suffix.lower() in wanted]
+    else:
+        raise InputImageError(f"{arg}: no such file or folder; check the path")
+    if loops:
+        warnings.warn(f"{arg}: symlink loop {loops[0]} not followed"
+                      + (f" ({len(loops)} loops)" if len(loops) > 1 else ""),
+                      LasercalWarning, stacklevel=3)
+    if not found:
+        raise InputImageError(
+            f"{arg}: no image or video files found (looked for {', '.join(wanted)})")
+    return sorted(found, key=_natural_key)
 
 
 def expand_inputs(inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> list[Path]:
     """Expand files, folders and glob patterns into a list of image and video files.
 
     A folder contributes its image and video files (not recursively); a pattern with ``*``,
-    ``?`` or ``[`` that is not itself an existing path is globbed (``**`` recurses). Each
-    argument's files are naturally sorted; the arguments keep their order; duplicates are
-    dropped.
+    ``?`` or ``[`` that is not itself an existing path is globbed (``**`` recurses, following
+    symlinks to folders but never round a loop: a loop is named in a :class:`LasercalWarning`).
+    Each argument's files are naturally sorted; the arguments keep their order. A file reached
+    twice (the same real path, through two arguments or two links) is used once, where it first
+    appears, and one :class:`LasercalWarning` gives the count.
 
     Parameters
     ----------
@@ -154,38 +495,41 @@ def expand_inputs(inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[st
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]
     out: list[Path] = []
-    seen: set[Path] = set()
-    wanted = IMAGE_SUFFIXES + VIDEO_SUFFIXES
+    first: dict[str, Path] = {}
+    twice: list[tuple[Path, Path]] = []
     for arg in inputs:
-        p = Path(arg)
-        if p.is_dir():
-            found = [q for q in p.iterdir() if q.is_file() and q.suffix.lower() in wanted]
-        elif p.exists():
-            found = [p]
-        elif any(ch in str(arg) for ch in "*?["):
-            found = [Path(q) for q in glob.glob(str(arg), recursive=True)]
-            found = [q for q in found if q.is_file() and q.suffix.lower() in wanted]
-        else:
-            raise InputImageError(f"{arg}: no such file or folder; check the path")
-        if not found:
-            raise InputImageError(
-                f"{arg}: no image or video files found (looked for {', '.join(wanted)})")
-        for q in sorted(found, key=_natural_key):
-            if q not in seen:
-                seen.add(q)
-                out.append(q)
+        for q in _expand_one(arg, IMAGE_SUFFIXES + VIDEO_SUFFIXES):
+            real = os.path.realpath(q)
+            if real in first:
+                twice.append((first[real], q))
+                continue
+            first[real] = q
+            out.append(q)
+    if twice:
+        kept, again = twice[0]
+        also = "" if again == kept else f", again as {again}"
+        warnings.warn(f"inputs: {len(twice)} file(s) given more than once (e.g. {kept}{also}); "
+                      "each is used once", LasercalWarning, stacklevel=2)
     return out
 
 
-def _iter_video(path: Path, on_error: str) -> Iterator[ImageItem]:
-    cap = cv2.VideoCapture(str(path))
+def _iter_video(path: Path, on_error: str, limits: ImageLimits) -> Iterator[ImageItem]:
+    with _quiet_opencv():
+        cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
             yield _failed(path, str(path), None, f"{path}: cannot open as a video", on_error)
             return
+        w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        try:
+            limits.check(str(path), w, h)
+        except InputImageError as err:
+            yield _failed(path, str(path), None, str(err), on_error)
+            return
         i = 0
         while True:
-            ok, bgr = cap.read()
+            with _quiet_opencv():
+                ok, bgr = cap.read()
             if not ok or bgr is None:
                 break
             rgb = np.ascontiguousarray(bgr[:, :, ::-1], dtype=np.uint8)
@@ -205,14 +549,42 @@ def _failed(path: Path, name: str, index: int | None, msg: str, on_error: str) -
     return ImageItem(name, path, index, None, msg)
 
 
+def _twin_plan(paths: list[Path], twin: tuple[str, str]) -> list[tuple[Path, Path | None]]:
+    """The frames to read, in input order, each with its laser-off twin or None.
+
+    The off frames of pairs are not frames themselves. An off frame without its on frame is
+    skipped, with one warning: read alone it would be taken for a laser frame.
+    """
+    on, off = twin
+    stills = [p for p in paths if p.suffix.lower() not in VIDEO_SUFFIXES]
+    tw = pair_twins(stills, on=on, off=off)
+    pair_of = dict(tw.pairs)
+    offs = set(pair_of.values())
+    # pair_twins tries the longer suffix first (the on suffix when they are as long)
+    tried_first = on if len(on) >= len(off) else off
+    orphans = {p for p in tw.unpaired if p.stem.endswith(off)
+               and not (tried_first == on and p.stem.endswith(on))}
+    if orphans:
+        first = min(orphans, key=_natural_key)
+        twin_name = first.stem[: len(first.stem) - len(off)] + on
+        more = f" (and {len(orphans) - 1} more like it)" if len(orphans) > 1 else ""
+        warnings.warn(f"{first}: laser-off frame without its laser-on twin {twin_name}; "
+                      f"skipped{more}", LasercalWarning, stacklevel=3)
+    return [(p, pair_of.get(p)) for p in paths if p not in offs and p not in orphans]
+
+
 def iter_images(
     inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
     *,
     on_error: Literal["warn", "raise"] = "warn",
+    twin: tuple[str, str] | None = None,
+    limits: ImageLimits | None = None,
 ) -> Iterator[ImageItem]:
     """Yield every frame of the inputs (files, folders, globs, video files) in sorted order.
 
     Images are decoded lazily, one at a time, so a long folder or video never sits in memory.
+    Each image's size, and each video's frame size, is checked against ``limits`` before
+    anything is decoded.
 
     Parameters
     ----------
@@ -222,6 +594,12 @@ def iter_images(
         An unreadable frame: ``"warn"`` issues a :class:`LasercalWarning` naming it and yields an
         :class:`ImageItem` with ``image=None`` and ``error`` set (so the caller can count it);
         ``"raise"`` raises :class:`InputImageError`.
+    twin : (on_suffix, off_suffix), optional
+        Pair ``NAME<on>`` images with ``NAME<off>`` (:func:`pair_twins`): the off image comes in
+        ``ImageItem.off`` and is not a frame itself. An off image whose on image is missing is
+        skipped with a :class:`LasercalWarning`. None: every file is a frame.
+    limits : ImageLimits, optional
+        Largest frame decoded; default :class:`ImageLimits` ``()``.
 
     Yields
     ------
@@ -235,16 +613,20 @@ def iter_images(
     """
     if on_error not in ("warn", "raise"):
         raise ConfigError(f"on_error: expected 'warn' or 'raise', got {on_error!r}")
-    for path in expand_inputs(inputs):
+    limits = ImageLimits() if limits is None else limits
+    paths = expand_inputs(inputs)
+    plan = [(p, None) for p in paths] if twin is None else _twin_plan(paths, twin)
+    for path, off_path in plan:
         if path.suffix.lower() in VIDEO_SUFFIXES:
-            yield from _iter_video(path, on_error)
+            yield from _iter_video(path, on_error, limits)
             continue
         try:
-            image = load_image(path)
+            image = load_image(path, limits=limits)
+            off = None if off_path is None else load_image(off_path, limits=limits)
         except InputImageError as err:
             yield _failed(path, str(path), None, str(err), on_error)
             continue
-        yield ImageItem(str(path), path, None, image)
+        yield ImageItem(str(path), path, None, image, off=off)
 
 
 def _convention(on: str | None, off: str | None) -> tuple[str, str]:

@@ -13,13 +13,14 @@ valid points of many frames for ``points.ply``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import ConfigError, InputImageError
+from lasercal.errors import ConfigError, InputImageError, LasercalWarning
 from lasercal.rig import Rig
 from lasercal.sensing.localmap import FrameMap, LocalMapConfig, LocalMapper
 from lasercal.sensing.stripe import StripeConfig, StripeDetection, detect_stripe
@@ -124,6 +125,7 @@ class FramePipeline:
         self.region = plane_region(rig) if crop_to_plane else None
         self._localmap = LocalMapConfig() if localmap is None else localmap
         self._mappers: dict[str, LocalMapper] = {}
+        self._gray: tuple[int, str] = (0, "")  # grayscale frames seen by a colour detector, first
 
     def mapper(self, orientation: str) -> LocalMapper:
         """The local mapper for a stripe orientation (built on first use)."""
@@ -162,10 +164,38 @@ class FramePipeline:
             raise InputImageError(f"{name}: image is {w}x{h} but the rig's camera is "
                                   f"{cam.width}x{cam.height}; use the rig calibrated for this "
                                   "camera")
+        if self.stripe_config.color != "gray" and _is_grayscale(image):
+            self._gray = (self._gray[0] + 1, self._gray[1] or name)
         det = detect_stripe(image, off=off, config=self.stripe_config, region=self.region)
         tri = self.triangulator(det.uv, sigma_px=det.sigma_px, frame=frame,
                                 orientation=det.orientation)
         return FrameResult(det, tri, self.mapper(det.orientation)(tri, frame=frame))
+
+    def finish(self) -> None:
+        """Warn once about the run's grayscale frames; call after the last frame.
+
+        A grayscale frame (one channel, or R = G = B) holds no colour, so a colour detector
+        cannot tell the laser from white. One :class:`LasercalWarning` names the first such
+        frame and the count, rather than one per frame.
+        """
+        count, first = self._gray
+        if not count:
+            return
+        warnings.warn(f"grayscale frames: the {self.stripe_config.color} laser cannot be told "
+                      f"from white; {count} frame(s) are grayscale (first {first}) and their "
+                      "stripe is likely missed; use colour frames", LasercalWarning, stacklevel=2)
+        self._gray = (0, "")
+
+
+def _is_grayscale(image: NDArray[np.uint8]) -> bool:
+    """One channel, or three equal ones (a subsample is compared first: colour fails fast)."""
+    if image.ndim == 2 or image.shape[2] == 1:
+        return True
+    for view in (image[::16, ::16], image):
+        if not (np.array_equal(view[..., 0], view[..., 1])
+                and np.array_equal(view[..., 1], view[..., 2])):
+            return False
+    return True
 
 
 class PointCollector:

@@ -25,9 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import InputImageError, LasercalError, LasercalWarning
+from lasercal.errors import LasercalError, LasercalWarning
 from lasercal.frames import T_world_robot
-from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.io.poses import Poses
 from lasercal.rig import Rig
 from lasercal.sensing.localmap import FrameMap, LocalMapConfig, Obstacle
@@ -187,7 +186,7 @@ def iter_frames(inputs: Iterable[str | os.PathLike[str]], *,
     inputs : iterable of path-likes
     twin : (on_suffix, off_suffix), optional
         Pair ``NAME<on>`` with ``NAME<off>`` (laser-off subtraction); the off frames are not
-        reconstructed themselves.
+        reconstructed themselves, and an off frame without its on twin is skipped with a warning.
 
     Yields
     ------
@@ -201,25 +200,8 @@ def iter_frames(inputs: Iterable[str | os.PathLike[str]], *,
     """
     from lasercal.sensing import images
 
-    if twin is None:
-        for item in images.iter_images(inputs):
-            yield FrameInput(item.name, item.image, None, item.error)
-        return
-    paths = images.expand_inputs(inputs)
-    tw = images.pair_twins(paths, on=twin[0], off=twin[1])
-    offs = {off for _, off in tw.pairs}
-    pair_of = dict(tw.pairs)
-    for p in paths:
-        if p in offs:
-            continue
-        try:
-            img = images.load_image(p)
-            off = images.load_image(pair_of[p]) if p in pair_of else None
-        except InputImageError as err:
-            warnings.warn(f"{err}; skipped", LasercalWarning, stacklevel=2)
-            yield FrameInput(str(p), None, None, str(err))
-            continue
-        yield FrameInput(str(p), img, off)
+    for item in images.iter_images(inputs, twin=twin):
+        yield FrameInput(item.name, item.image, item.off, item.error)
 
 
 def _pose_of(poses: Poses | None, index: int) -> tuple[float, float, float] | None:
@@ -277,6 +259,7 @@ def reconstruct(frames: Iterable[FrameInput], rig: Rig, *, poses: Poses | None =
         records.append(FrameRecord(index=i, file=item.name, n_points=int(tri.valid.sum()),
                                    obstacles=fm.obstacles, free_range_m=fm.free_range_m,
                                    n_no_return=int((~fm.scan_hit).sum()), time_s=dt, pose=pose))
+    pipe.finish()
     n_missing = sum(r.pose is None and r.error is None for r in records)
     if n_missing:
         warnings.warn(f"poses: {n_missing} frame(s) have no pose in the pose file; they are "
@@ -330,12 +313,14 @@ class _Accumulator:
 
 
 def write_reconstruction(out_dir: str | os.PathLike[str], rec: Reconstruction, *,
-                  birdseye: bool = True) -> list[Path]:
-    """Write the reconstruct folder; every file atomically (temporary file, then rename).
+                         birdseye: bool = True) -> list[Path]:
+    """Write the reconstruct files into a folder.
 
     Writes ``points.ply`` (frame C; x, y, z, u, v, frame, sigma_z), ``frames.jsonl``,
     ``map.ply`` and ``map.pcd`` (fused, world frame), ``occupancy.png`` + ``occupancy.yaml``
-    (ROS ``map_server``) and ``birdseye.png``.
+    (ROS ``map_server``) and ``birdseye.png``. Files are written in place: for a folder that
+    is replaced as a whole or not at all (what ``lasercal reconstruct`` does), pass the folder
+    :func:`lasercal.io.outdir.output_folder` yields.
 
     Parameters
     ----------
@@ -366,7 +351,8 @@ def write_reconstruction(out_dir: str | os.PathLike[str], rec: Reconstruction, *
     files = [out / n for n in ("points.ply", "frames.jsonl", "map.ply", "map.pcd",
                                "occupancy.png", "occupancy.yaml")]
     write_points_ply(files[0], rec.p_cam, rec.uv, rec.frame, rec.sigma_z)
-    atomic_write_text(files[1], "".join(json.dumps(f.to_json()) + "\n" for f in rec.frames))
+    files[1].write_text("".join(json.dumps(f.to_json()) + "\n" for f in rec.frames),
+                        encoding="utf-8")
     write_point_cloud(files[2], rec.map_points)
     write_point_cloud(files[3], rec.map_points)
     save_occupancy(files[4], rec.occupancy)
@@ -388,6 +374,5 @@ def _write_birdseye(path: Path, rec: Reconstruction) -> Path:
     plot_birdseye(ax1, rec.best_map)
     plot_world_map(ax2, rec)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp)
+    fig.savefig(path)
     return path

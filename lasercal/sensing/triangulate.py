@@ -22,6 +22,7 @@ interpolates them, so a frame costs a few dozen vector operations.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,6 +106,12 @@ def _as_sigma(sigma_px: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
     return s
 
 
+# Building the ray table takes about 280 bytes and 1.5 us a pixel at its peak (4.2 Mpx: 1.2 GB);
+# larger images undistort exactly on each call instead, which costs little for stripe points.
+_TABLE_MAX_PIXELS = 2**22
+_REGION_MAX_SAMPLES = 2**20
+
+
 class Triangulator:
     """Triangulation for one rig, with the per-rig work done once.
 
@@ -120,7 +127,8 @@ class Triangulator:
         Must have a laser plane.
     tabulate : bool
         Tabulate the undistorted rays (a one-off cost of about 0.1 s for VGA with distortion).
-        False: undistort exactly (Newton) on every call, derivative by central difference.
+        False, or an image over 2**22 pixels (4.2 Mpx): undistort exactly (Newton) on every
+        call, derivative by central difference.
 
     Raises
     ------
@@ -149,6 +157,7 @@ class Triangulator:
         self._fx, self._fy, self._cx, self._cy = cam.fx, cam.fy, cam.cx, cam.cy
         self._w, self._h = cam.width, cam.height
         self._distorted = bool(np.any(cam.dist))
+        tabulate = tabulate and self._w * self._h <= _TABLE_MAX_PIXELS
         self._table = self._ray_table() if self._distorted and tabulate else None
         self._dn, self._dk = self._plane_jacobian()
         self._cov_terms = self._calib_terms(rig.laser_cov)
@@ -293,6 +302,7 @@ class Triangulator:
         M /= nr[:, None]
         return np.sqrt(np.einsum("ij,ij->i", M, M))
 
+
 def plane_region(rig: Rig, *, margin_px: int = 24, step_px: int = 2
                  ) -> tuple[int, int, int, int]:
     """The image rectangle where points of the laser sheet in front of the camera can appear.
@@ -311,7 +321,9 @@ def plane_region(rig: Rig, *, margin_px: int = 24, step_px: int = 2
     margin_px : int
         Growth of the box on every side, pixels.
     step_px : int
-        Spacing of the pixel grid tested (the image's last row and column are always tested).
+        Spacing of the pixel grid tested (the image's last row and column are always tested);
+        over 2**22 pixels (4.2 Mpx) the spacing grows to keep the grid at 2**20 samples, and the
+        margin grows with it.
 
     Returns
     -------
@@ -339,8 +351,10 @@ def plane_region(rig: Rig, *, margin_px: int = 24, step_px: int = 2
     n, k = np.asarray(plane.n, dtype=np.float64), float(plane.k)
     if k == 0.0:
         return full
-    us = np.union1d(np.arange(0, cam.width, step_px), [cam.width - 1])
-    vs = np.union1d(np.arange(0, cam.height, step_px), [cam.height - 1])
+    # at most _REGION_MAX_SAMPLES rays; a coarser grid grows the margin by as much
+    step = max(int(step_px), math.ceil(math.sqrt(cam.width * cam.height / _REGION_MAX_SAMPLES)))
+    us = np.union1d(np.arange(0, cam.width, step), [cam.width - 1])
+    vs = np.union1d(np.arange(0, cam.height, step), [cam.height - 1])
     uu, vv = np.meshgrid(us, vs)
     xy = cam.undistort(np.column_stack([uu.ravel(), vv.ravel()]).astype(np.float64))
     denom = xy @ n[:2] + n[2]
@@ -348,7 +362,7 @@ def plane_region(rig: Rig, *, margin_px: int = 24, step_px: int = 2
     if not np.any(sees):
         return full
     rows, cols = vs[np.any(sees, axis=1)], us[np.any(sees, axis=0)]
-    m = int(margin_px)
+    m = int(margin_px) + step - int(step_px)
     return (max(int(rows[0]) - m, 0), min(int(rows[-1]) + 1 + m, cam.height),
             max(int(cols[0]) - m, 0), min(int(cols[-1]) + 1 + m, cam.width))
 

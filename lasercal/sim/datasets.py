@@ -26,7 +26,7 @@ from lasercal import __version__
 from lasercal.camera import Camera
 from lasercal.errors import ConfigError, InputImageError, WorldFileError
 from lasercal.frames import Mount, T_world_robot, rotation_z
-from lasercal.io.atomic import atomic_path, atomic_write_text
+from lasercal.io.yaml_reader import load_yaml
 from lasercal.laser_plane import LaserPlane
 from lasercal.scene import Checkerboard, World
 from lasercal.sim.render import RenderedView, Renderer
@@ -280,16 +280,12 @@ def load_dataset_spec(path: str | os.PathLike[str]) -> DatasetSpec:
     Raises
     ------
     WorldFileError
-        If the file is missing or not YAML, or a key is missing, unknown or malformed; the
-        message names the file and the key.
+        If the file is missing, not YAML or refused by :mod:`lasercal.io.yaml_reader` (anchors,
+        size, depth), or a key is missing, unknown or malformed; the message names the file and
+        the key.
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise WorldFileError(f"{path}: cannot read the spec ({err.strerror})") from None
-    except yaml.YAMLError:
-        raise WorldFileError(f"{path}: not valid YAML") from None
+    data = load_yaml(path, error=WorldFileError, what="spec")
     top = _Spec(data, "", str(path))
     top.unknown({"format_version", "seed", "camera", "laser", "mount", "board", "render",
                  "checkerboard", "stripes", "sequence"})
@@ -403,9 +399,8 @@ def _depth_png(depth_m: NDArray) -> NDArray[np.uint8]:
 
 def _write_png(path: Path, image: NDArray) -> None:
     img = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), img, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
-            raise OSError(f"{path}: cannot write the image")
+    if not cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
+        raise OSError(f"{path}: cannot write the image")
 
 
 def _rig_truth(spec: DatasetSpec) -> dict[str, Any]:
@@ -431,9 +426,8 @@ def _rig_truth(spec: DatasetSpec) -> dict[str, Any]:
 
 
 def _save_truth(folder: Path, meta: dict[str, Any], arrays: dict[str, NDArray]) -> None:
-    atomic_write_text(folder / "truth.json", json.dumps(meta, indent=1) + "\n")
-    with atomic_path(folder / "truth.npz") as tmp:
-        np.savez_compressed(tmp, allow_pickle=False, **arrays)  # numeric arrays only
+    (folder / "truth.json").write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+    np.savez_compressed(folder / "truth.npz", allow_pickle=False, **arrays)  # numeric arrays only
 
 
 def _view_arrays(views: list[RenderedView], index_name: str) -> dict[str, NDArray]:
@@ -527,7 +521,7 @@ def _render_sequence(spec: DatasetSpec, renderer: Renderer, out: Path, seeds: di
     t = np.arange(n, dtype=np.float64) * spec.dt_s
     write_poses(folder / "poses.csv", Poses(frame=np.arange(n), t=t, x=xyt[:, 0], y=xyt[:, 1],
                                             theta=xyt[:, 2]))
-    atomic_write_text(folder / "world.yaml", dump_world(spec.world))
+    (folder / "world.yaml").write_text(dump_world(spec.world), encoding="utf-8")
     meta = {**_rig_truth(spec), "files": files, "index": idx,
             "surface_names": list(views[0].surface_names) if views else []}
     arrays = {"T_world_cam": np.stack(Ts), **_view_arrays(views, "frame"),
@@ -555,7 +549,9 @@ def render_dataset(
     ----------
     spec : DatasetSpec or path of the spec YAML
     out : path-like
-        Output folder (created); see ``docs/renderer.md`` for the layout.
+        Output folder (created); see ``docs/renderer.md`` for the layout. Files are written in
+        place: for a folder replaced as a whole or not at all (what ``lasercal render`` does),
+        pass the folder :func:`lasercal.io.outdir.output_folder` yields.
     only : dict, optional
         ``{"checkerboard": [...], "stripes": [...], "sequence": [...]}`` indices to render;
         a missing key renders nothing of that part. None renders everything.

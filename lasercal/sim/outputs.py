@@ -9,7 +9,6 @@ from typing import Any
 
 import numpy as np
 
-from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.sim.loop import SimResult
 
 __all__ = ["events_jsonl", "sim_summary", "trajectory_csv", "write_sim_outputs"]
@@ -17,7 +16,11 @@ __all__ = ["events_jsonl", "sim_summary", "trajectory_csv", "write_sim_outputs"]
 
 def write_sim_outputs(out_dir: str | os.PathLike[str], result: SimResult, *,
                   frames: bool = False) -> list[str]:
-    """Write ``trajectory.csv``, ``events.jsonl`` and ``trajectory.png`` (each atomically).
+    """Write ``trajectory.csv``, ``events.jsonl`` and ``trajectory.png`` into a folder.
+
+    Files are written in place: for a folder that is replaced as a whole or not at all (what
+    ``lasercal simulate`` does), pass the folder :func:`lasercal.io.outdir.output_folder`
+    yields.
 
     Parameters
     ----------
@@ -42,12 +45,11 @@ def write_sim_outputs(out_dir: str | os.PathLike[str], result: SimResult, *,
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "trajectory.csv", trajectory_csv(result))
-    atomic_write_text(out / "events.jsonl", events_jsonl(result))
+    (out / "trajectory.csv").write_text(trajectory_csv(result), encoding="utf-8")
+    (out / "events.jsonl").write_text(events_jsonl(result), encoding="utf-8")
     fig = Figure(figsize=(8, 5), layout="constrained")
     plot_sim(fig.add_subplot(), result)
-    with atomic_path(out / "trajectory.png") as tmp:
-        fig.savefig(tmp, dpi=110)
+    fig.savefig(out / "trajectory.png", dpi=110)
     files = ["trajectory.csv", "events.jsonl", "trajectory.png"]
     if frames:
         files += _write_frames(out, result.frames)
@@ -63,15 +65,15 @@ def _write_frames(out: Path, images: tuple) -> list[str]:
     names = []
     for i, img in enumerate(images):
         name = f"frames/frame_{i:05d}.png"
-        with atomic_path(out / name) as tmp:
-            cv2.imwrite(str(tmp), img[..., ::-1])
+        if not cv2.imwrite(str(out / name), img[..., ::-1]):
+            raise OSError(f"{out / name}: cannot write the image")
         names.append(name)
     h, w = images[0].shape[:2]
-    with atomic_path(out / "frames.mp4") as tmp:
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*"mp4v"), 10.0, (w, h))
-        for img in images:
-            writer.write(img[..., ::-1])
-        writer.release()
+    writer = cv2.VideoWriter(str(out / "frames.mp4"), cv2.VideoWriter.fourcc(*"mp4v"), 10.0,
+                             (w, h))
+    for img in images:
+        writer.write(img[..., ::-1])
+    writer.release()
     return names + ["frames.mp4"]
 
 

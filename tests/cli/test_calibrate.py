@@ -8,9 +8,12 @@ import yaml
 from tests.calib.test_board import render_views
 from typer.testing import CliRunner
 
+from lasercal.calib.pipeline import CORNER_CACHE_NAME
 from lasercal.cli._common import handle_errors
 from lasercal.cli.calibrate import calibrate
+from lasercal.io.outdir import MANIFEST_NAME, output_folder
 from tests._paths import SHARED_DATA
+from tests.cli._faults import folder_files, kill_at, siblings
 
 DATA = SHARED_DATA
 
@@ -178,3 +181,40 @@ def test_laser_plane_from_stripes_then_reused_intrinsics(app, views_dir, tmp_pat
     assert json.loads(r2.stdout)["summary"]["camera"]["reused"] is True
     rig2 = yaml.safe_load(out2.read_text())
     assert rig2["camera_matrix"] == rig["camera_matrix"]
+
+
+# ---- the report folder is one unit ----
+
+def test_report_of_an_earlier_laser_run_leaves_no_stale_plot(app, views_dir, tmp_path):
+    report = tmp_path / "report"
+    with output_folder(report, command="calibrate") as tmp:   # an earlier laser-only report
+        for name in ("summary.json", "laser_residuals.png", "laser_loo_miss.png"):
+            (tmp / name).write_text("earlier")
+    r = _invoke(app, "-c", views_dir, "-o", tmp_path / "rig.yaml", "--report", report, "-q")
+    assert r.exit_code == 0, r.output
+    assert sorted(folder_files(report)) == sorted([
+        MANIFEST_NAME, CORNER_CACHE_NAME, "coverage.png", "per_view_error.png", "residuals.png",
+        "summary.json"])
+
+
+def test_interrupted_report_leaves_the_earlier_report_and_rig(app, views_dir, tmp_path,
+                                                              monkeypatch):
+    report, rig = tmp_path / "report", tmp_path / "rig.yaml"
+    r = _invoke(app, "-c", views_dir, "-o", rig, "--report", report, "-q")
+    assert r.exit_code == 0, r.output
+    before, rig_before = folder_files(report), rig.read_bytes()
+    kill = kill_at(monkeypatch, "lasercal.plots.calibration.plot_residuals")
+    r = _invoke(app, "-c", views_dir, "-o", rig, "--report", report, "--free-k3", "-q")
+    assert r.exit_code == 130 and r.stderr.strip() == "error: interrupted"
+    assert kill.new is None and folder_files(report) == before and siblings(report) == []
+    assert rig.read_bytes() == rig_before                     # the rig is written last
+
+
+def test_a_foreign_report_folder_is_refused_without_force(app, views_dir, tmp_path):
+    report = tmp_path / "report"
+    report.mkdir()
+    (report / "notes.md").write_text("mine")
+    r = _invoke(app, "-c", views_dir, "-o", tmp_path / "rig.yaml", "--report", report, "-q")
+    assert r.exit_code == 2 and "lasercal did not write it" in r.stderr
+    assert r.stderr.strip().count("\n") == 0 and not (tmp_path / "rig.yaml").exists()
+    assert folder_files(report) == {"notes.md": b"mine"}

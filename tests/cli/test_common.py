@@ -1,9 +1,14 @@
+import io
+import logging
+import warnings
+
 import pytest
 import typer
+from rich.console import Console
 from typer.testing import CliRunner
 
-from lasercal.cli._common import handle_errors
-from lasercal.errors import ConfigError, LasercalError
+from lasercal.cli._common import handle_errors, progress, report_warnings
+from lasercal.errors import ConfigError, LasercalError, LasercalWarning
 
 runner = CliRunner()
 
@@ -55,3 +60,47 @@ def test_the_wrapped_command_keeps_its_options():
     app.command()(handle_errors(command))
     res = runner.invoke(app, ["--count", "5"])
     assert res.exit_code == 0 and "count=5" in res.output
+
+
+def _warn_both(verbose: bool) -> typer.Typer:
+    def command(name: str = "x") -> None:
+        """Warn as lasercal and as a third-party library would."""
+        with report_warnings(quiet=False, verbose=verbose) as messages:
+            warnings.warn("[red]a.png: no stripe", LasercalWarning, stacklevel=1)
+            warnings.warn("FigureCanvasAgg is non-interactive", UserWarning, stacklevel=1)
+        typer.echo(f"messages={messages}")
+
+    app = typer.Typer()
+    app.command()(command)
+    return app
+
+
+def test_report_warnings_prints_lasercals_and_logs_the_others(caplog):
+    with caplog.at_level(logging.DEBUG, logger="lasercal.cli._common"):
+        res = runner.invoke(_warn_both(verbose=False), [])
+    assert res.exit_code == 0
+    assert "warning: [red]a.png: no stripe" in res.output  # escaped: printed as it is
+    assert "FigureCanvasAgg" not in res.output
+    assert "messages=['[red]a.png: no stripe']" in res.output
+    assert any("UserWarning" in r.getMessage() and "FigureCanvasAgg" in r.getMessage()
+               for r in caplog.records)
+
+
+def test_report_warnings_verbose_shows_the_others():
+    res = runner.invoke(_warn_both(verbose=True), [])
+    assert res.exit_code == 0
+    assert "UserWarning: FigureCanvasAgg is non-interactive" in res.output
+    assert "messages=['[red]a.png: no stripe']" in res.output
+
+
+def test_progress_labels_are_escaped():
+    from lasercal.cli import _common
+
+    buf = io.StringIO()
+    saved = _common.err_console
+    _common.err_console = Console(file=buf, force_terminal=True, width=80)
+    try:
+        assert list(progress([1, 2], total=2, label="[bold]x[/bold].png", quiet=False)) == [1, 2]
+    finally:
+        _common.err_console = saved
+    assert "[bold]x[/bold].png" in buf.getvalue()

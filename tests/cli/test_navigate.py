@@ -6,8 +6,10 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+from lasercal.cli._options import SKIPPED_EXIT_CODE
 from lasercal.io.pointcloud import read_points_ply
 from tests._paths import CALIB_DATA
+from tests.cli._faults import folder_files, kill_at, siblings
 
 runner = CliRunner()
 
@@ -209,7 +211,8 @@ def test_shared_options_are_one_definition():
     group = get_command(make_app())
     ctx = group.make_context("lasercal", ["navigate", "--help"], resilient_parsing=True)
     cmds = {name: group.get_command(ctx, name) for name in ("navigate", "reconstruct")}
-    shared = ("preset", "orientation", "crop", "twin_on", "twin_off", "quiet", "json_out")
+    shared = ("preset", "orientation", "crop", "twin_on", "twin_off", "force", "strict",
+              "quiet", "json_out")
     params = {name: {p.name: p for p in cmd.params} for name, cmd in cmds.items()}
     for name in shared:
         nav, rec = params["navigate"][name], params["reconstruct"][name]
@@ -223,3 +226,60 @@ def test_shared_options_are_one_definition():
             f in ln for f in ("--crop", "--quiet", "--json"))]
         assert len(lines) == 3 and not any("<bool>" in ln for ln in lines)
         assert "--orientation" in res.stdout and "--twin-on" in res.stdout
+
+
+# ---- the output folder is one unit; exit codes ----
+
+@pytest.mark.parametrize(("point", "call"), [
+    ("pathlib.Path.write_text", 1),                   # after commands.csv
+    ("pathlib.Path.write_text", 3),                   # after decisions.jsonl
+    ("lasercal.io.pointcloud.write_points_ply", 1),   # after points.ply
+    ("lasercal.plots.nav.plot_path", 1),              # during the plot
+    ("manifest", 1), ("swap", 1),
+])
+def test_navigate_interrupted_run_leaves_the_earlier_run(tmp_path, rig_file, monkeypatch,
+                                                         point, call):
+    frames = _frames(tmp_path, 2)
+    out = tmp_path / "nav"
+    args = ["navigate", "--calib", str(rig_file), "-o", str(out), "-q"]
+    assert runner.invoke(make_app(), [*args, *frames]).exit_code == 0
+    before = folder_files(out)
+    kill = kill_at(monkeypatch, point, call=call)
+    res = runner.invoke(make_app(), [*args, frames[0]])     # a different run: one frame
+    assert res.exit_code == 130 and res.stderr.strip() == "error: interrupted"
+    assert (kill.new is None) == (point not in ("manifest", "swap"))
+    assert folder_files(out) == before and siblings(out) == []
+
+
+def test_navigate_all_frames_unreadable_exits_2_and_keeps_the_earlier_folder(tmp_path,
+                                                                             rig_file):
+    out = tmp_path / "nav"
+    args = ["navigate", "--calib", str(rig_file), "-o", str(out)]
+    assert runner.invoke(make_app(), [*args, *_frames(tmp_path, 1), "-q"]).exit_code == 0
+    before = folder_files(out)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "f00.png").write_bytes(b"not a png")
+    res = runner.invoke(make_app(), [*args, str(bad)])
+    assert res.exit_code == 2
+    errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and "no usable frame: all 1 input frame(s) were unreadable" in errors[0]
+    assert folder_files(out) == before
+
+
+def test_navigate_counts_skipped_frames_and_strict_exits_3(tmp_path, rig_file):
+    _frames(tmp_path, 1)
+    (tmp_path / "f01.png").write_bytes(b"not a png")
+    args = ["navigate", str(tmp_path / "f*.png"), "--calib", str(rig_file), "-o",
+            str(tmp_path / "nav")]
+    res = runner.invoke(make_app(), [*args, "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    assert summary["frames"] == 1 and summary["n_skipped"] == 1
+    assert summary["skipped"][0][0].endswith("f01.png")
+    res = runner.invoke(make_app(), args)
+    assert res.exit_code == 0 and "(1 skipped, unreadable)" in res.stdout
+    res = runner.invoke(make_app(), [*args, "--strict", "-q"])
+    assert res.exit_code == SKIPPED_EXIT_CODE
+    assert "--strict: 1 of 2 input frame(s) skipped" in res.stderr
+    assert (tmp_path / "nav" / "decisions.jsonl").read_text().count("\n") == 1

@@ -1,4 +1,5 @@
 import json
+import os
 from pathlib import Path
 
 import cv2
@@ -7,10 +8,13 @@ import pytest
 from typer.testing import CliRunner
 
 from lasercal.camera import Camera
+from lasercal.cli._options import SKIPPED_EXIT_CODE
+from lasercal.io.outdir import MANIFEST_NAME
 from lasercal.io import rigfile
 from lasercal.io.poses import Poses, write_poses
 from lasercal.rig import Rig
 from tests._paths import SHARED
+from tests.cli._faults import folder_files, kill_at, siblings
 from tests.sensing.test_reconstruct import BOX, RIG, _check_outputs, _image
 
 
@@ -42,7 +46,7 @@ def _write_inputs(tmp_path, n=2, *, bad=False, rig=RIG):
 
 def test_cli_writes_checked_outputs_with_poses(tmp_path, app):
     d = _write_inputs(tmp_path)
-    write_poses(tmp_path / "poses.csv", Poses(frame=np.arange(2), t=np.zeros(2),
+    write_poses(tmp_path / "poses.csv", Poses(frame=np.arange(2), t=np.array([0.0, 0.1]),
                                               x=np.array([0.0, 0.5]), y=np.zeros(2),
                                               theta=np.array([0.0, 0.1])))
     res = CliRunner().invoke(app, ["reconstruct", str(d), "--calib", str(tmp_path / "rig.yaml"),
@@ -194,3 +198,135 @@ def test_real_laser_range_finder_pairs_reconstruct_to_the_measured_distance(tmp_
     z = pts["positions"].numpy()[at, 2]
     # the fit's own worst residual is 6.4 mm; one pixel of row is z^2 / (f d) = 4.6 mm here
     assert z.size == 1 and z[0] == pytest.approx(0.180, abs=0.012)
+
+
+# ---- the output folder is one unit; exit codes ----
+
+def _args(tmp_path, inputs, *flags):
+    return ["reconstruct", *map(str, inputs), "--calib", str(tmp_path / "rig.yaml"), "-o",
+            str(tmp_path / "out"), *flags]
+
+
+KILL_POINTS = [
+    ("lasercal.io.pointcloud.write_points_ply", 1),       # after points.ply
+    ("pathlib.Path.write_text", 1),                       # after frames.jsonl
+    ("lasercal.io.pointcloud.write_point_cloud", 1),      # after map.ply
+    ("lasercal.io.pointcloud.write_point_cloud", 2),      # after map.pcd
+    ("lasercal.sensing.occupancy.save_occupancy", 1),     # after occupancy.png + .yaml
+    ("lasercal.plots.localmap.plot_birdseye", 1),         # during the bird's-eye plot
+    ("manifest", 1), ("swap", 1), ("cleanup", 1),
+]
+
+
+@pytest.mark.parametrize(("point", "call"), KILL_POINTS)
+def test_cli_interrupted_run_leaves_the_earlier_run_or_the_new_one(tmp_path, app, monkeypatch,
+                                                                  point, call):
+    d = _write_inputs(tmp_path, n=2)
+    out = tmp_path / "out"
+    assert CliRunner().invoke(app, _args(tmp_path, [d], "-q")).exit_code == 0
+    before = folder_files(out)
+    (d / "frame1.png").unlink()                           # the new run differs: one frame
+    kill = kill_at(monkeypatch, point, call=call)
+    res = CliRunner().invoke(app, _args(tmp_path, [d], "-q"))
+    assert res.exit_code == 130 and res.stderr.strip() == "error: interrupted"
+    # stopped where asked: before the manifest for the writers, after it for the rest
+    assert (kill.new is None) == (point not in ("manifest", "swap", "cleanup"))
+    if point == "cleanup":                                # the new folder was already in place
+        assert kill.new is not None and kill.new != before and folder_files(out) == kill.new
+    else:
+        assert folder_files(out) == before
+    monkeypatch.undo()
+    assert CliRunner().invoke(app, _args(tmp_path, [d], "-q")).exit_code == 0
+    assert siblings(out) == []                            # debris of the killed run is gone
+    assert json.loads((out / MANIFEST_NAME).read_text())["command"] == "reconstruct"
+
+
+def test_cli_rerun_drops_files_of_an_earlier_run(tmp_path, app):
+    d = _write_inputs(tmp_path, n=1)
+    out = tmp_path / "out"
+    assert CliRunner().invoke(app, _args(tmp_path, [d], "-q")).exit_code == 0
+    (out / "old_plot.png").write_bytes(b"png of an earlier, different run")
+    assert CliRunner().invoke(app, _args(tmp_path, [d], "-q")).exit_code == 0
+    assert sorted(folder_files(out)) == [MANIFEST_NAME, "birdseye.png", "frames.jsonl",
+                                         "map.pcd", "map.ply", "occupancy.png",
+                                         "occupancy.yaml", "points.ply"]
+
+
+def test_cli_refuses_a_foreign_folder_without_force(tmp_path, app):
+    d = _write_inputs(tmp_path, n=1)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "thesis.tex").write_text("mine")
+    res = CliRunner().invoke(app, _args(tmp_path, [d]))
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert f"{out}: the folder is not empty and lasercal did not write it" in res.stderr
+    assert folder_files(out) == {"thesis.tex": b"mine"}
+    res = CliRunner().invoke(app, _args(tmp_path, [d], "--force", "-q"))
+    assert res.exit_code == 0, res.output
+    assert "thesis.tex" not in folder_files(out) and (out / "points.ply").is_file()
+
+
+@pytest.mark.parametrize("where", ["read_only_parent", "parent_is_a_file"])
+def test_cli_unwritable_output_location_fails_before_any_frame(tmp_path, app, monkeypatch,
+                                                              where):
+    d = _write_inputs(tmp_path, n=1)
+    parent = tmp_path / "ro"
+    if where == "parent_is_a_file":
+        parent.write_text("a file")
+        reason = f"{parent} is not a folder"
+    else:
+        parent.mkdir()
+        parent.chmod(0o500)
+        reason = "Permission denied"
+    try:
+        if where == "read_only_parent" and os.access(parent, os.W_OK):
+            pytest.skip("running as root: chmod does not stop writes")
+        ran = []
+        monkeypatch.setattr("lasercal.sensing.reconstruct.reconstruct",
+                            lambda *a, **k: ran.append(True))
+        res = CliRunner().invoke(app, [*_args(tmp_path, [d])[:-1], str(parent / "out")])
+        assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1
+        assert f"ro/out: cannot create the output folder ({reason})" in res.stderr
+        assert ran == []                                  # no frame was processed
+    finally:
+        if parent.is_dir():
+            parent.chmod(0o700)
+
+
+@pytest.mark.parametrize("bad", ["corrupt_png", "empty_avi", "corrupt_avi"])
+def test_cli_all_inputs_unreadable_exits_2_and_keeps_the_earlier_folder(tmp_path, app, bad):
+    d = _write_inputs(tmp_path, n=1)
+    out = tmp_path / "out"
+    assert CliRunner().invoke(app, _args(tmp_path, [d], "-q")).exit_code == 0
+    before = folder_files(out)
+    if bad == "corrupt_png":
+        inputs = tmp_path / "bad"
+        inputs.mkdir()
+        (inputs / "frame0.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\x00" * 64)
+    else:
+        inputs = tmp_path / "run.avi"
+        inputs.write_bytes(b"" if bad == "empty_avi" else b"RIFF" + bytes(range(256)) * 8)
+    res = CliRunner().invoke(app, _args(tmp_path, [inputs]))
+    assert res.exit_code == 2, res.output
+    errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and "no usable frame: all 1 input frame(s) were unreadable" in errors[0]
+    assert "nothing written" in errors[0]
+    assert folder_files(out) == before and siblings(out) == []
+
+
+def test_cli_strict_exits_3_when_frames_were_skipped_and_still_writes(tmp_path, app):
+    d = _write_inputs(tmp_path, n=1, bad=True)
+    res = CliRunner().invoke(app, _args(tmp_path, [d], "--strict", "--json"))
+    assert res.exit_code == SKIPPED_EXIT_CODE == 3
+    assert json.loads(res.stdout)["skipped"] == 1
+    assert "--strict: 1 of 2 input frame(s) skipped" in res.stderr
+    assert json.loads((tmp_path / "out" / MANIFEST_NAME).read_text())["files"] == sorted(
+        ["birdseye.png", "frames.jsonl", "map.pcd", "map.ply", "occupancy.png",
+         "occupancy.yaml", "points.ply"])
+    res = CliRunner().invoke(app, _args(tmp_path, [d]))               # without --strict: 0
+    assert res.exit_code == 0 and "skipped (unreadable)" in res.stdout
+
+
+def test_cli_strict_run_without_skips_exits_0(tmp_path, app):
+    d = _write_inputs(tmp_path, n=1)
+    assert CliRunner().invoke(app, _args(tmp_path, [d], "--strict", "-q")).exit_code == 0

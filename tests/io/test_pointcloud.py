@@ -3,6 +3,7 @@ import sys
 import numpy as np
 import pytest
 
+from lasercal.errors import ConfigError
 from lasercal.io.pointcloud import (
     FusionConfig,
     fuse_points,
@@ -73,3 +74,17 @@ def test_core_modules_do_not_import_open3d():
             "print(*(m in sys.modules for m in ('open3d', 'matplotlib', 'typer')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False", "False"]
+
+
+@pytest.mark.parametrize(("far", "voxel_m", "match"), [
+    (1e8, 0.01, r"a point lies 1e\+08 m from the origin, beyond the limit of 1e\+06 m"),
+    (9e5, 1e-4, r"the cloud spans 9e\+05 m, .* voxels of 0\.0001 m; over open3d's limit"),
+])
+def test_fusion_refuses_absurd_clouds_before_open3d(far, voxel_m, match):
+    p = np.random.default_rng(0).normal(size=(50, 3))
+    p[0, 0] = far
+    with pytest.raises(ConfigError, match=match):
+        fuse_points(p, config=FusionConfig(voxel_m=voxel_m))
+    p[0, 0] = np.nan      # non-finite rows are dropped, as before
+    out = fuse_points(p, config=FusionConfig(voxel_m=voxel_m))
+    assert len(out) > 0 and np.all(np.isfinite(out))

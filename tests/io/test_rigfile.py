@@ -5,8 +5,10 @@ import cv2
 import numpy as np
 import pytest
 import yaml
+from typer.testing import CliRunner
 
 from lasercal.camera import Camera
+from lasercal.cli.main import app
 from lasercal.errors import RigFileError
 from lasercal.frames import Mount
 from lasercal.io import rigfile
@@ -129,3 +131,113 @@ def test_opencv_export_reads_back(tmp_path):
     assert np.allclose(fs.getNode("laser_plane_normal").mat().ravel(), rig.laser.n)
     assert np.isclose(fs.getNode("laser_plane_offset_m").real(), rig.laser.k)
     fs.release()
+
+
+def _rig_text(tmp_path, **edits):
+    """The test rig's file text with top-level keys replaced (None deletes a key)."""
+    path = tmp_path / "rig.yaml"
+    rigfile.save_rig(path, _rig())
+    y = yaml.safe_load(path.read_text())
+    for key, value in edits.items():
+        parent, last = _break(y, key.replace("__", "."))
+        if value is None:
+            del parent[last]
+        else:
+            parent[last] = value
+    path.write_text(yaml.safe_dump(y))
+    return path
+
+
+@pytest.mark.parametrize(("edits", "match"), [
+    ({"provenance": 5}, r"rig\.yaml: provenance is 5, expected a mapping"),
+    ({"camera_quality": [1, 2]}, r"rig\.yaml: camera_quality is \[1, 2\], expected a mapping"),
+    ({"laser_plane__quality": "good"}, r"laser_plane\.quality is 'good', expected a mapping"),
+    ({"mount": 5}, r"rig\.yaml: mount is 5, expected a mapping"),
+    ({"laser_plane": [0, 1, 0]}, r"laser_plane is \[0, 1, 0\], expected a mapping"),
+    ({"camera_name": [1]}, r"camera_name is \[1\], expected a name"),
+    ({"format_version": "one"}, r"format_version is 'one', expected a positive integer"),
+    ({"image_width": True}, r"image_width is True, expected a positive integer"),
+    ({"camera_matrix__rows": -3, "camera_matrix__cols": -3},
+     r"camera_matrix needs positive integer rows and cols"),
+    ({"distortion_coefficients__rows": -1, "distortion_coefficients__cols": -5},
+     r"distortion_coefficients needs positive integer rows and cols"),
+    ({"laser_plane__normal": [1e200, 1e200, 0.0], "laser_plane__tilt_deg": None,
+      "laser_plane__baseline_m": None}, r"laser_plane\.normal is .*, too long to normalise"),
+    ({"image_width": 200000, "image_height": 200000},
+     r"image_width is 200000, over the limit of 20000 px"),
+    ({"image_height": 20001}, r"image_height is 20001, over the limit of 20000 px"),
+    ({"image_width": 20000, "image_height": 20000},
+     r"image_width x image_height is 20000x20000 = 400 Mpx, over the limit of 50 Mpx"),
+    ({"mount__pitch_deg": "x" * 500}, r"mount\.pitch_deg is 'xxx.*\.\.\., expected a finite"),
+])
+def test_wrong_types_and_sizes_are_one_line_rig_errors(tmp_path, edits, match):
+    path = _rig_text(tmp_path, **edits)
+    with pytest.raises(RigFileError, match=match) as info:
+        rigfile.load_rig(path)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 300
+
+
+def test_largest_allowed_image_loads(tmp_path):
+    path = _rig_text(tmp_path, image_width=10000, image_height=5000)   # 50 Mpx, the limit
+    assert rigfile.load_rig(path).camera.width == 10000
+
+
+def test_null_quality_and_provenance_read_as_empty(tmp_path):
+    path = _rig_text(tmp_path)
+    path.write_text(path.read_text() + "provenance: null\n")   # a later key wins, as in YAML
+    assert rigfile.load_rig(path).provenance == {}
+
+
+def test_aliases_in_a_rig_are_refused_and_never_written(tmp_path):
+    path = _rig_text(tmp_path)
+    text = path.read_text().replace("camera_quality:", "camera_quality: &q")
+    path.write_text(text + "copy: *q\n")
+    with pytest.raises(RigFileError, match=r"rig\.yaml:\d+: anchors and aliases are not allowed"):
+        rigfile.load_rig(path)
+    # a value shared in memory is written out in full each time, so the file reads back
+    shared = [0.1, 0.2]
+    rig = _rig()
+    rig = Rig(camera=rig.camera, laser=rig.laser, mount=rig.mount,
+              camera_quality={"a": shared, "b": shared, "c": {"x": shared}},
+              laser_quality={"same": shared}, provenance={"again": shared})
+    out = rigfile.dumps_rig(rig)
+    assert "&" not in out and "*" not in out
+    assert rigfile.loads_rig(out).camera_quality == {"a": shared, "b": shared, "c": {"x": shared}}
+
+
+def test_cli_refuses_a_hostile_rig_in_one_line(tmp_path):
+    path = _rig_text(tmp_path, provenance=5)
+    res = CliRunner().invoke(app, ["simulate", "paper_fig11", "--calib", str(path), "-o",
+                                   str(tmp_path / "sim"), "--time-limit", "0.1"])
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "provenance is 5, expected a mapping" in lines[0]
+    assert not (tmp_path / "sim").exists()
+
+
+def test_a_rig_at_the_size_limit_triangulates_without_a_per_pixel_table(tmp_path):
+    from lasercal.sensing.triangulate import Triangulator
+
+    rig = _rig()
+    cam = Camera(K=[[9000.0, 0, 4999.5], [0, 9000.0, 2499.5], [0, 0, 1]], dist=rig.camera.dist,
+                 width=10_000, height=5_000)
+    path = tmp_path / "rig.yaml"
+    rigfile.save_rig(path, Rig(camera=cam, laser=rig.laser))
+    big = rigfile.load_laser_rig(path)
+    uv = np.array([[5000.0, 3500.0], [100.0, 4900.0]])
+    # a 50 Mpx table would take 0.8 GB and about 15 GB while built: the exact path is taken
+    assert np.array_equal(Triangulator(big)(uv).p_cam,
+                          Triangulator(big, tabulate=False)(uv).p_cam)
+
+
+def test_calibrate_refuses_a_camera_rig_with_aliases(tmp_path):
+    path = _rig_text(tmp_path)
+    text = path.read_text().replace("camera_quality:", "camera_quality: &q")
+    path.write_text(text + "provenance: {a: *q, b: *q}\n")
+    out = tmp_path / "out.yaml"
+    res = CliRunner().invoke(app, ["calibrate", "--camera", str(path), "--stripes",
+                                   str(tmp_path), "-o", str(out)])
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "anchors and aliases are not allowed ('&q')" in lines[0]
+    assert not out.exists()

@@ -1,19 +1,30 @@
+import os
+import struct
+import subprocess
+import sys
+import time
+import warnings
+import zlib
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
-from lasercal.errors import InputImageError, LasercalWarning
+from lasercal.errors import ConfigError, InputImageError, LasercalWarning
 from lasercal.sensing.images import (
     TWIN_CONVENTIONS,
+    ImageLimits,
     expand_inputs,
     find_twin,
+    image_header_size,
     iter_images,
     load_image,
     pair_twins,
 )
+from lasercal.sensing.pipeline import FramePipeline
 from tests._paths import SHARED_DATA
+from tests.sensing.test_reconstruct import RIG
 
 DATA = SHARED_DATA
 
@@ -63,8 +74,9 @@ def test_expand_inputs_natural_order_globs_and_folders(tmp_path):
     assert names == ["s1.png", "s2.png", "s10.png"]
     names = [p.name for p in expand_inputs(str(tmp_path / "s1*.png"))]
     assert names == ["s1.png", "s10.png"]
-    # a file given twice (folder, then itself) appears once
-    assert len(expand_inputs([tmp_path, tmp_path / "s2.png"])) == 3
+    # a file given twice (folder, then itself) appears once, and the repeat is reported
+    with pytest.warns(LasercalWarning, match=r"1 file\(s\) given more than once .*s2.png"):
+        assert len(expand_inputs([tmp_path, tmp_path / "s2.png"])) == 3
     with pytest.raises(InputImageError, match="missing.png: no such file"):
         expand_inputs(tmp_path / "missing.png")
     with pytest.raises(InputImageError, match="no image or video files"):
@@ -138,3 +150,208 @@ def test_laser_range_finder_set_pairs_completely():
     # the set is 10 complete pairs (data README); natural order puts sample10 last
     assert len(r.pairs) == 10 and r.unpaired == ()
     assert r.pairs[-1][0].name == "sample10-b.jpg"
+
+
+def _png_bytes(width: int, height: int, *, fix_crc: bool = True) -> bytes:
+    """A tiny PNG whose IHDR claims ``width x height`` (its pixel data stays 8x8)."""
+    data = bytearray(cv2.imencode(".png", np.zeros((8, 8, 3), np.uint8))[1].tobytes())
+    data[16:24] = struct.pack(">II", width, height)
+    if fix_crc:
+        data[29:33] = struct.pack(">I", zlib.crc32(bytes(data[12:29])))
+    return bytes(data)
+
+
+@pytest.mark.parametrize("ext", [".png", ".jpg", ".bmp", ".tif", ".webp", ".ppm", ".pgm"])
+def test_image_header_size_reads_what_opencv_wrote(ext):
+    img = np.zeros((30, 70), np.uint8) if ext == ".pgm" else np.zeros((30, 70, 3), np.uint8)
+    assert image_header_size(cv2.imencode(ext, img)[1].tobytes()) == (70, 30)
+
+
+def test_image_header_size_patched_png_and_refusals():
+    assert image_header_size(_png_bytes(40000, 40000)) == (40000, 40000)
+    # a bad IHDR checksum is refused, as libpng refuses it, rather than trusted or ignored
+    with pytest.raises(InputImageError, match="IHDR checksum mismatch"):
+        image_header_size(_png_bytes(40000, 40000, fix_crc=False))
+    with pytest.raises(InputImageError, match="no frame .SOF. marker"):
+        image_header_size(b"\xff\xd8\xff\xd9" + bytes(8))
+    assert image_header_size(b"GIF89a" + bytes(20)) is None  # another format: OpenCV decides
+
+
+def test_image_header_size_jpeg_skips_app_segments_to_sof2():
+    # SOI, APP0 (16 bytes), SOF2 (progressive) 640x480
+    app0 = b"\xff\xe0" + struct.pack(">H", 16) + bytes(14)
+    sof2 = b"\xff\xc2" + struct.pack(">HBHHB", 11, 8, 480, 640, 3) + bytes(2)
+    assert image_header_size(b"\xff\xd8" + app0 + sof2) == (640, 480)
+
+
+def _png_chunk(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+
+def _zero_png(width: int, height: int) -> bytes:
+    """A valid 8-bit grey PNG of zeros, compressed row block by row block (a real bomb)."""
+    z = zlib.compressobj(9)
+    rows = 500
+    block = bytes((width + 1) * rows)  # each row: filter byte 0, then the pixels
+    idat = b"".join(z.compress(block) for _ in range(height // rows)) + z.flush()
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", idat)
+            + _png_chunk(b"IEND", b""))
+
+
+def test_a_decompression_bomb_is_refused_before_decoding(tmp_path):
+    bomb = tmp_path / "bomb.png"
+    bomb.write_bytes(_png_bytes(20000, 20000))
+    t0 = time.perf_counter()
+    with pytest.raises(InputImageError, match=r"bomb.png: image is 20000x20000 \(400.0 Mpx\), "
+                                              r"above the limit of 50 Mpx and 20000 px a side"):
+        load_image(bomb)
+    assert time.perf_counter() - t0 < 0.5  # the header alone: no decoding
+    bomb.write_bytes(_png_bytes(40000, 40000))  # above OpenCV's own limit: no cv2 traceback
+    with pytest.raises(InputImageError, match="40000x40000"):
+        load_image(bomb)
+
+
+_LOAD_AND_MEASURE = """
+import re, sys
+from lasercal.errors import InputImageError
+from lasercal.sensing.images import load_image
+try:
+    load_image(sys.argv[1])
+except InputImageError as err:
+    print(err, file=sys.stderr)
+with open("/proc/self/status") as f:
+    print(re.search(r"VmHWM:\\s*(\\d+) kB", f.read()).group(1))
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs Linux /proc")
+def test_a_real_bomb_costs_no_memory(tmp_path):
+    # 62 kB on disk, 64 Mpx: decoding it as RGB peaks at 420 MB (measured), the process itself
+    # at about 45 MB. Measured as a fresh process's own peak, VmHWM (ru_maxrss would inherit
+    # pytest's across exec)
+    bomb = tmp_path / "zeros.png"
+    bomb.write_bytes(_zero_png(8000, 8000))
+    run = subprocess.run([sys.executable, "-c", _LOAD_AND_MEASURE, str(bomb)],
+                         capture_output=True, text=True, timeout=60, check=True)
+    assert "zeros.png: image is 8000x8000 (64.0 Mpx)" in run.stderr
+    assert int(run.stdout) < 150_000  # kB
+
+
+def test_the_limit_is_an_option(tmp_path):
+    wide = tmp_path / "wide.png"
+    assert cv2.imwrite(str(wide), np.zeros((2, 300, 3), np.uint8))
+    with pytest.raises(InputImageError, match="wide.png: image is 300x2 .* 200 px a side"):
+        load_image(wide, limits=ImageLimits(max_side_px=200))
+    with pytest.raises(InputImageError, match="above the limit of 0.0005 Mpx"):
+        load_image(wide, limits=ImageLimits(max_pixels=500))
+    assert load_image(wide, limits=ImageLimits(max_side_px=300)).shape == (2, 300, 3)
+    with pytest.warns(LasercalWarning, match="wide.png: image is 300x2"):
+        items = list(iter_images(wide, limits=ImageLimits(max_side_px=200)))
+    assert items[0].image is None
+    with pytest.raises(ConfigError, match="max_pixels: expected a positive integer"):
+        ImageLimits(max_pixels=0)
+
+
+def test_a_video_frame_size_is_checked_before_reading(tmp_path):
+    path = _write_video(tmp_path / "clip.avi", 5)
+    with pytest.raises(InputImageError, match="clip.avi: image is 32x24"):
+        list(iter_images(path, on_error="raise", limits=ImageLimits(max_side_px=16)))
+
+
+def _write_video(path: Path, n_frames: int) -> Path:
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (32, 24))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build cannot write MJPG video")
+    for i in range(n_frames):
+        writer.write(np.full((24, 32, 3), 10 * i, np.uint8))
+    writer.release()
+    return path
+
+
+def test_a_symlink_loop_under_a_double_star_glob_is_reported(tmp_path):
+    deep = tmp_path / "a" / "b"
+    deep.mkdir(parents=True)
+    for i in range(25):
+        (tmp_path / "a" / f"f{i}.png").write_bytes(b"x")
+        (deep / f"g{i}.png").write_bytes(b"x")
+    (deep / "up").symlink_to("..", target_is_directory=True)  # a/b/up -> a: a loop
+    with pytest.warns(LasercalWarning, match=r"symlink loop .*up -> .*a not followed"):
+        paths = expand_inputs(str(tmp_path / "**" / "*.png"))
+    assert len(paths) == 50  # glob.glob(recursive=True) gives 2050 here, deeper trees far more
+    assert len({os.path.realpath(p) for p in paths}) == 50
+
+
+def test_a_file_reached_twice_is_used_once_with_one_warning(tmp_path):
+    for name in ("a.png", "b.png"):
+        (tmp_path / name).write_bytes(b"x")
+    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        paths = expand_inputs([tmp_path, str(tmp_path / "*.png"), tmp_path / "link" / "b.png"])
+    assert [p.name for p in paths] == ["a.png", "b.png"]
+    assert len(caught) == 1
+    assert "3 file(s) given more than once" in str(caught[0].message)
+
+
+def test_twins_are_paired_and_an_orphan_off_frame_is_skipped(tmp_path):
+    for stem in ("s1_on", "s1_off", "s2_on", "s2_off", "s3_off"):
+        _write(tmp_path / f"{stem}.png", _rgb(len(stem)))
+    with pytest.warns(LasercalWarning, match=r"s3_off.png: laser-off frame without its "
+                                             r"laser-on twin s3_on; skipped$"):
+        items = list(iter_images(tmp_path, twin=("_on", "_off")))
+    assert [Path(i.name).name for i in items] == ["s1_on.png", "s2_on.png"]
+    assert all(i.off is not None for i in items)
+    np.testing.assert_array_equal(items[0].off, _rgb(len("s1_off")))
+
+
+def test_grayscale_frames_are_reported_once_with_the_count():
+    pipe = FramePipeline(RIG)
+    gray = np.full((RIG.camera.height, RIG.camera.width, 3), 90, np.uint8)
+    colour = gray.copy()
+    colour[0, 0, 0] = 200
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        pipe(colour, name="c.png")
+        for i in range(3):
+            pipe(gray, name=f"g{i}.png")
+        pipe.finish()
+    assert len(caught) == 1
+    assert str(caught[0].message).startswith(
+        "grayscale frames: the red laser cannot be told from white; 3 frame(s) are grayscale "
+        "(first g0.png)")
+
+
+_READ_CORRUPT_VIDEO = """
+import sys
+from lasercal.cli._common import report_warnings
+from lasercal.sensing.images import iter_images
+with report_warnings(quiet=False):
+    list(iter_images(sys.argv[1]))
+"""
+
+
+@pytest.mark.parametrize("damage", ["scrambled", "truncated"])
+def test_a_corrupt_video_leaves_only_lasercals_line_on_stderr(tmp_path, damage):
+    data = bytearray(_write_video(tmp_path / "ok.avi", 20).read_bytes())
+    if damage == "scrambled":  # ffmpeg opens it and complains of every frame
+        data[300:-200:7] = b"U" * len(data[300:-200:7])
+    else:  # ffmpeg gives up; OpenCV's own AVI reader tries and complains
+        data = data[:400]
+    bad = tmp_path / "bad.avi"
+    bad.write_bytes(bytes(data))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OPENCV_")}
+    run = subprocess.run([sys.executable, "-c", _READ_CORRUPT_VIDEO, str(bad)], env=env,
+                         capture_output=True, text=True, timeout=60, check=True)
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: ") and "bad.avi" in lines[0]
+
+
+def test_a_codecs_own_complaint_goes_to_the_debug_log_not_stderr(tmp_path, capfd, caplog):
+    truncated = tmp_path / "cut.png"
+    truncated.write_bytes(_png_bytes(100, 100))  # 100x100 declared, 8x8 of data
+    with caplog.at_level("DEBUG", logger="lasercal.sensing.images"), \
+            pytest.raises(InputImageError, match="cut.png: cannot decode"):
+        load_image(truncated)
+    assert capfd.readouterr().err == ""
+    assert any("libpng" in r.getMessage() for r in caplog.records)  # what libpng printed
