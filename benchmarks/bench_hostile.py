@@ -182,11 +182,11 @@ def _cases() -> list[Case]:
              lambda d: _child("poses", _poses(d, "0,0.2,0,0,0\n1,0.1,0,0,0\n"))),
         Case("simulate --time-limit inf", "<= 3600 s",
              lambda d: _cli("simulate", "paper_fig11", "--time-limit", "inf", "-o", d / "sim")),
-        Case("reconstruct: PNG header says 40000x40000", "(images helper)",
+        Case("reconstruct: PNG header says 40000x40000", "50 Mpx, 20000 px a side",
              lambda d: _cli("reconstruct", _png_bomb(d), "--calib", _rig(d), "-o", d / "r")),
-        Case("reconstruct: 20000x20000 1-bit PNG", "(images helper)",
+        Case("reconstruct: 20000x20000 1-bit PNG", "50 Mpx, 20000 px a side",
              lambda d: _cli("reconstruct", _png_bilevel(d), "--calib", _rig(d), "-o", d / "r")),
-        Case("reconstruct: '**' glob, symlink loop", "(images helper)",
+        Case("reconstruct: '**' glob, symlink loop", "each file once",
              lambda d: _cli("reconstruct", _symlink_loop(d), "--calib", _rig(d), "-o", d / "r")),
     ]
 

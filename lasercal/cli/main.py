@@ -45,5 +45,27 @@ for _command in (demo, calibrate, reconstruct, navigate, simulate, render):
 
 
 def main() -> None:
-    """Entry point of the ``lasercal`` console script."""
-    app()
+    """Entry point of the ``lasercal`` console script.
+
+    Usage errors (a missing argument, an option out of range) are one line on stderr with exit 2,
+    like every other error, instead of typer's framed usage box.
+    """
+    import sys
+
+    from lasercal.cli._common import die
+
+    if len(sys.argv) == 1:  # a bare `lasercal`: the help, exit 0
+        sys.argv.append("--help")
+    try:
+        code = app(standalone_mode=False)
+    except typer.TyperException as err:  # typer's parsing errors; commands raise LasercalError
+        ctx = getattr(err, "ctx", None)
+        command = ctx.command_path if ctx is not None else "lasercal"
+        message = err.format_message() if hasattr(err, "format_message") else str(err)
+        try:
+            die(f"{command}: {message} (see {command} --help)")
+        except typer.Exit as exit_:
+            code = exit_.exit_code
+    except typer.Abort:
+        code = 130
+    sys.exit(code if isinstance(code, int) else 0)

@@ -25,7 +25,7 @@ def render(
 
     The output folder is replaced as a whole (a spec file inside it is kept).
 
-    Example: lasercal render calib_data/spec.yaml -o calib_data
+    Example: lasercal render calib_data/spec.yaml -o calib_data --force
     """
     from lasercal.cli._common import console, emit_json, progress, report_warnings
     from lasercal.io.outdir import output_folder
