@@ -34,6 +34,7 @@ from lasercal.frames import Mount
 from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
+from lasercal.sensing.images import ImageLimits, image_header_size
 
 if TYPE_CHECKING:
     from lasercal.calib.known_distance import KnownDistanceFit
@@ -188,6 +189,12 @@ def _detect_one(path: Path, board: Checkerboard, config: BoardConfig,
         size = (int(entry[0, 0]), int(entry[0, 1]))
         found = entry[1:] if len(entry) > 1 else None
         return found, size, None if found is not None else _no_board(board), True
+    try:  # the size from the header, before anything is decoded
+        header = image_header_size(data)
+        if header is not None:
+            ImageLimits().check(path.name, *header)
+    except InputImageError as err:
+        return None, None, str(err).removeprefix(f"{path.name}: "), False
     gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if gray is None or gray.size == 0:
         return None, None, "not a readable PNG/JPEG image (corrupt or another format)", False

@@ -34,7 +34,7 @@ __all__ = ["console", "die", "emit_json", "err_console", "handle_errors", "progr
 T = TypeVar("T")
 P = ParamSpec("P")
 
-console = Console()
+console = Console(markup=False)  # stdout carries user text (paths, names): printed as it is
 err_console = Console(stderr=True)
 _log = logging.getLogger(__name__)
 

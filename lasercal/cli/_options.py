@@ -10,13 +10,16 @@ metavar: ``--help`` shows no ``<bool>`` for them.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-__all__ = ["SKIPPED_EXIT_CODE", "CropOption", "ForceOption", "JsonOption", "OrientationOption",
-           "PresetOption", "QuietOption", "StrictOption", "TwinOffOption", "TwinOnOption",
-           "check_strict", "refuse_no_frame", "twin_suffixes"]
+if TYPE_CHECKING:
+    from lasercal.sensing.images import ImageLimits
+
+__all__ = ["SKIPPED_EXIT_CODE", "CropOption", "ForceOption", "JsonOption", "MaxMegapixelsOption",
+           "OrientationOption", "PresetOption", "QuietOption", "StrictOption", "TwinOffOption",
+           "TwinOnOption", "check_strict", "image_limits", "refuse_no_frame", "twin_suffixes"]
 
 #: Exit code of a ``--strict`` run that skipped frames (its outputs are written all the same).
 SKIPPED_EXIT_CODE = 3
@@ -118,3 +121,25 @@ def check_strict(strict: bool, n_skipped: int, n_frames: int) -> None:
     if strict and n_skipped:
         die(f"--strict: {n_skipped} of {n_frames} input frame(s) skipped (unreadable); the "
             "outputs were written", code=SKIPPED_EXIT_CODE)
+
+
+MaxMegapixelsOption = Annotated[float, typer.Option(
+    min=0.01, max=2000.0, help="Largest frame decoded, megapixels (checked from the file header "
+    "before decoding; at most 20000 px a side). Raise it for genuine large images.")]
+
+
+def image_limits(max_megapixels: float) -> ImageLimits:
+    """The :class:`lasercal.sensing.images.ImageLimits` of ``--max-megapixels``.
+
+    Parameters
+    ----------
+    max_megapixels : float
+        The option's value.
+
+    Returns
+    -------
+    ImageLimits
+    """
+    from lasercal.sensing.images import ImageLimits
+
+    return ImageLimits(max_pixels=round(max_megapixels * 1e6))

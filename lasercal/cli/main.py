@@ -36,8 +36,16 @@ def _version(value: bool) -> None:
 def _root(
     version: Annotated[bool, typer.Option("--version", metavar="", callback=_version, is_eager=True,
                                           help="Print the version and exit.")] = False,
+    verbose: Annotated[bool, typer.Option(
+        "--verbose", "-v", metavar="", help="Also print the debug log on stderr (other "
+        "libraries' warnings and log lines, which lasercal otherwise keeps off the terminal).")
+    ] = False,
 ) -> None:
     """Calibrate a camera + line-laser rig, reconstruct obstacles, and drive a robot with it."""
+    if verbose:
+        import logging
+
+        logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s")
 
 
 for _command in (demo, calibrate, reconstruct, navigate, simulate, render):

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from lasercal.cli._options import (
+    MaxMegapixelsOption,
     CropOption,
     ForceOption,
     JsonOption,
@@ -36,6 +37,7 @@ def navigate(
     preset: PresetOption = "default",
     orientation: OrientationOption = None,
     crop: CropOption = True,
+    max_megapixels: MaxMegapixelsOption = 50.0,
     twin_on: TwinOnOption = None,
     twin_off: TwinOffOption = None,
     force: ForceOption = False,
@@ -52,7 +54,7 @@ def navigate(
     Example: lasercal navigate 'run/*.png' --calib rig.yaml -o nav/
     """
     from lasercal.cli._common import console, emit_json, report_warnings
-    from lasercal.cli._options import check_strict, refuse_no_frame, twin_suffixes
+    from lasercal.cli._options import check_strict, image_limits, refuse_no_frame, twin_suffixes
     from lasercal.io import rigfile
     from lasercal.io.outdir import output_folder
     from lasercal.nav.replay import replay_sequence
@@ -63,8 +65,9 @@ def navigate(
     rig = rigfile.load_laser_rig(calib)
     with report_warnings(quiet=silent), \
             output_folder(out, command="navigate", force=force) as tmp:
-        result = replay_sequence(iter_frames(frames, twin=twin), rig, fps=fps, preset=preset,
-                                 orientation=orientation, crop_to_plane=crop)
+        items = iter_frames(frames, twin=twin, limits=image_limits(max_megapixels))
+        result = replay_sequence(items, rig, fps=fps, preset=preset, orientation=orientation,
+                                 crop_to_plane=crop)
         n_skipped = len(result.skipped)
         n_all = len(result.frames) + n_skipped
         refuse_no_frame(n_all, n_skipped, result.skipped[0][1] if result.skipped else None)

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from lasercal.cli._options import (
+    MaxMegapixelsOption,
     CropOption,
     ForceOption,
     JsonOption,
@@ -34,6 +35,7 @@ def reconstruct(
     preset: PresetOption = "default",
     orientation: OrientationOption = None,
     crop: CropOption = True,
+    max_megapixels: MaxMegapixelsOption = 50.0,
     twin_on: TwinOnOption = None,
     twin_off: TwinOffOption = None,
     force: ForceOption = False,
@@ -50,7 +52,7 @@ def reconstruct(
     Example: lasercal reconstruct 'run/*.png' --calib rig.yaml -o recon/ --poses poses.csv
     """
     from lasercal.cli._common import emit_json, progress, report_warnings
-    from lasercal.cli._options import check_strict, refuse_no_frame, twin_suffixes
+    from lasercal.cli._options import check_strict, image_limits, refuse_no_frame, twin_suffixes
     from lasercal.io import rigfile
     from lasercal.io.outdir import output_folder
     from lasercal.io.poses import read_poses
@@ -64,8 +66,8 @@ def reconstruct(
     pose_table = None if poses is None else read_poses(poses)
     with report_warnings(quiet=silent) as messages, \
             output_folder(out, command="reconstruct", force=force) as tmp:
-        frames = progress(iter_frames(inputs, twin=twin), total=None, label="reconstruct",
-                          quiet=silent)
+        items = iter_frames(inputs, twin=twin, limits=image_limits(max_megapixels))
+        frames = progress(items, total=None, label="reconstruct", quiet=silent)
         rec = run(frames, rig, poses=pose_table, config=config)
         refuse_no_frame(len(rec.frames), rec.n_skipped,
                         next((f.error for f in rec.frames if f.error), None))

@@ -29,6 +29,7 @@ from lasercal.errors import LasercalError, LasercalWarning
 from lasercal.frames import T_world_robot
 from lasercal.io.poses import Poses
 from lasercal.rig import Rig
+from lasercal.sensing.images import ImageLimits
 from lasercal.sensing.localmap import FrameMap, LocalMapConfig, Obstacle
 from lasercal.sensing.occupancy import OccupancyConfig, OccupancyGrid, occupancy_grid
 from lasercal.sensing.pipeline import FramePipeline, PointCollector, stripe_config
@@ -178,7 +179,8 @@ class Reconstruction:
 
 
 def iter_frames(inputs: Iterable[str | os.PathLike[str]], *,
-                twin: tuple[str, str] | None = None) -> Iterator[FrameInput]:
+                twin: tuple[str, str] | None = None,
+                limits: ImageLimits | None = None) -> Iterator[FrameInput]:
     """Frames of the command's inputs: files, folders, globs or videos, with optional twins.
 
     Parameters
@@ -187,6 +189,8 @@ def iter_frames(inputs: Iterable[str | os.PathLike[str]], *,
     twin : (on_suffix, off_suffix), optional
         Pair ``NAME<on>`` with ``NAME<off>`` (laser-off subtraction); the off frames are not
         reconstructed themselves, and an off frame without its on twin is skipped with a warning.
+    limits : ImageLimits, optional
+        Largest frame decoded (default 50 Mpx, 20000 px a side), checked from the file header.
 
     Yields
     ------
@@ -200,7 +204,7 @@ def iter_frames(inputs: Iterable[str | os.PathLike[str]], *,
     """
     from lasercal.sensing import images
 
-    for item in images.iter_images(inputs, twin=twin):
+    for item in images.iter_images(inputs, twin=twin, limits=limits):
         yield FrameInput(item.name, item.image, item.off, item.error)
 
 

@@ -46,3 +46,40 @@ def test_corner_cache_goes_to_the_report_or_the_user_cache_never_beside_the_imag
     uncached = run_calibration(board=BOARD, checkerboard=other, cache=None)
     assert uncached.views is not None and uncached.views.n_cached == 0
     assert sorted(p.name for p in other.iterdir()) == list(VIEWS)
+
+
+def _png_claiming(path, width: int, height: int) -> None:
+    """A tiny valid PNG whose header (with a correct CRC) claims ``width`` x ``height``."""
+    import struct
+    import zlib
+
+    import cv2
+    import numpy as np
+
+    ok, buf = cv2.imencode(".png", np.zeros((8, 8), np.uint8))
+    data = bytearray(buf.tobytes())
+    data[16:24] = struct.pack(">II", width, height)          # IHDR width and height
+    data[29:33] = struct.pack(">I", zlib.crc32(bytes(data[12:29])))
+    path.write_bytes(bytes(data))
+
+
+def test_a_decompression_bomb_among_the_views_is_skipped_before_decoding(tmp_path):
+    from lasercal.calib.pipeline import detect_views
+
+    views_dir = tmp_path / "views"
+    views_dir.mkdir()
+    for src in sorted((CALIB_DATA / "checkerboard").glob("view_0[0-4].png")):
+        shutil.copy(src, views_dir / src.name)
+    _png_claiming(views_dir / "bomb.png", 40000, 40000)
+    from lasercal.errors import LasercalWarning
+
+    with pytest.warns(LasercalWarning, match="bomb.png: image is 40000x40000"):
+        views = detect_views(sorted(views_dir.iterdir()), Checkerboard())
+    skipped = dict(views.skipped)
+    bomb = next(v for n, v in skipped.items() if n.endswith("bomb.png"))
+    assert "40000x40000" in bomb and "not decoded" in bomb
+    # the real views are used as they are without the bomb
+    alone = detect_views(sorted(p for p in views_dir.iterdir() if p.name != "bomb.png"),
+                         Checkerboard())
+    assert sum(c is not None for c in views.corners_uv) == \
+        sum(c is not None for c in alone.corners_uv) >= 4

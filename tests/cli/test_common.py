@@ -104,3 +104,10 @@ def test_progress_labels_are_escaped():
     finally:
         _common.err_console = saved
     assert "[bold]x[/bold].png" in buf.getvalue()
+
+
+def test_stdout_prints_user_text_without_markup(capsys):
+    from lasercal.cli._common import console
+
+    console.print("wrote 3 files to [bold]out[/x]")
+    assert "[bold]out[/x]" in capsys.readouterr().out

@@ -330,3 +330,23 @@ def test_cli_strict_exits_3_when_frames_were_skipped_and_still_writes(tmp_path, 
 def test_cli_strict_run_without_skips_exits_0(tmp_path, app):
     d = _write_inputs(tmp_path, n=1)
     assert CliRunner().invoke(app, _args(tmp_path, [d], "--strict", "-q")).exit_code == 0
+
+
+def test_max_megapixels_refuses_a_frame_from_its_header_and_raises_the_limit(tmp_path, app):
+    import cv2
+    import numpy as np
+
+    from lasercal.sim.loop import scaled_camera
+
+    small = tmp_path / "rig.yaml"
+    rigfile.save_rig(small, Rig(scaled_camera(RIG.camera, 0.25), RIG.laser, RIG.mount))
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    cv2.imwrite(str(frames / "f0.png"), np.zeros((120, 160, 3), np.uint8))
+    args = ["reconstruct", str(frames), "--calib", str(small), "-o"]
+    # 160x120 = 0.0192 Mpx: refused from its header under 0.01 Mpx, decoded under 0.02
+    res = CliRunner().invoke(app, [*args, str(tmp_path / "a"), "--max-megapixels", "0.01"])
+    assert res.exit_code == 2 and "160x120" in res.output and "not decoded" in res.output
+    assert not (tmp_path / "a").exists()
+    res = CliRunner().invoke(app, [*args, str(tmp_path / "b"), "--max-megapixels", "0.02"])
+    assert res.exit_code == 0, res.output
