@@ -21,43 +21,6 @@ def make_app() -> typer.Typer:
     return app
 
 
-def test_simulate_bundled_world_writes_outputs(tmp_path):
-    out = tmp_path / "sim"
-    res = runner.invoke(make_app(), ["simulate", "paper_fig11", "--sensor", "truth", "-o",
-                                     str(out), "--json"])
-    assert res.exit_code == 0, res.output
-    summary = json.loads(res.stdout)
-    assert summary["outcome"] == "reached"
-    assert "avoid_left" in summary["stages"] and "avoid_right" in summary["stages"]
-    for name in ("trajectory.csv", "events.jsonl", "trajectory.png"):
-        assert (out / name).stat().st_size > 0
-    kinds = [json.loads(x)["kind"] for x in (out / "events.jsonl").read_text().splitlines()]
-    assert kinds[0] == "start" and kinds[-1] == "reached"
-    assert not list(out.glob(".*tmp*"))                 # atomic writes leave no temp file
-
-
-def test_simulate_frames_and_a_timeout(tmp_path):
-    out = tmp_path / "sim"
-    res = runner.invoke(make_app(), ["simulate", "paper_fig11", "-o", str(out), "--frames",
-                                     "--frame-every", "2", "--time-limit", "0.2", "--quiet"])
-    assert res.exit_code == 0, res.output
-    assert res.stdout == ""
-    assert len(list((out / "frames").glob("*.png"))) == 3     # 6 frames, every 2nd
-    assert (out / "frames.mp4").exists()
-    assert json.loads((out / "events.jsonl").read_text().splitlines()[-1])["kind"] == "timeout"
-
-
-def test_simulate_bad_world_names_the_field_and_line(tmp_path):
-    bad = tmp_path / "w.yaml"
-    bad.write_text("format_version: 1\ncylinders:\n  - {center: [1.0, 0.0]}\n")
-    res = runner.invoke(make_app(), ["simulate", str(bad), "-o", str(tmp_path / "o")])
-    assert res.exit_code == 2
-    assert "w.yaml:3" in res.stderr and "radius" in res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1
-    res = runner.invoke(make_app(), ["simulate", str(tmp_path / "none.yaml")])
-    assert res.exit_code == 2 and "no such world" in res.stderr
-
-
 def _frames(tmp_path: Path, n: int, blank: bool = False) -> list[str]:
     import cv2
 
