@@ -34,7 +34,7 @@ from lasercal.frames import Mount
 from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.rig import Rig
 from lasercal.scene import Checkerboard
-from lasercal.sensing.images import ImageLimits, image_header_size
+from lasercal.sensing.image_header import ImageLimits, image_header_size
 
 if TYPE_CHECKING:
     from lasercal.calib.known_distance import KnownDistanceFit

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 if TYPE_CHECKING:
-    from lasercal.sensing.images import ImageLimits
+    from lasercal.sensing.image_header import ImageLimits
 
 __all__ = ["SKIPPED_EXIT_CODE", "CropOption", "ForceOption", "JsonOption", "MaxMegapixelsOption",
            "OrientationOption", "PresetOption", "QuietOption", "StrictOption", "TwinOffOption",
@@ -129,7 +129,7 @@ MaxMegapixelsOption = Annotated[float, typer.Option(
 
 
 def image_limits(max_megapixels: float) -> ImageLimits:
-    """The :class:`lasercal.sensing.images.ImageLimits` of ``--max-megapixels``.
+    """The :class:`lasercal.sensing.image_header.ImageLimits` of ``--max-megapixels``.
 
     Parameters
     ----------
@@ -140,6 +140,6 @@ def image_limits(max_megapixels: float) -> ImageLimits:
     -------
     ImageLimits
     """
-    from lasercal.sensing.images import ImageLimits
+    from lasercal.sensing.image_header import ImageLimits
 
     return ImageLimits(max_pixels=round(max_megapixels * 1e6))

@@ -35,7 +35,7 @@ __all__ = ["RIG_FORMAT_VERSION", "RIG_MAX_PIXELS", "RIG_MAX_SIDE_PX", "dumps_rig
 
 RIG_FORMAT_VERSION = 1
 RIG_MAX_SIDE_PX = 20_000
-# as lasercal.sensing.images.ImageLimits: a rig whose frames would all be refused is refused
+# as lasercal.sensing.image_header.ImageLimits: a rig whose frames would all be refused is refused
 RIG_MAX_PIXELS = 50_000_000
 _COV_ORDER = ["tilt_rad", "baseline_m", "roll_rad"]
 

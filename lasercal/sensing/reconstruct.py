@@ -29,7 +29,7 @@ from lasercal.errors import LasercalError, LasercalWarning
 from lasercal.frames import T_world_robot
 from lasercal.io.poses import Poses
 from lasercal.rig import Rig
-from lasercal.sensing.images import ImageLimits
+from lasercal.sensing.image_header import ImageLimits
 from lasercal.sensing.localmap import FrameMap, LocalMapConfig, Obstacle
 from lasercal.sensing.occupancy import OccupancyConfig, OccupancyGrid, occupancy_grid
 from lasercal.sensing.pipeline import FramePipeline, PointCollector, stripe_config

@@ -14,14 +14,13 @@ import pytest
 from lasercal.errors import ConfigError, InputImageError, LasercalWarning
 from lasercal.sensing.images import (
     TWIN_CONVENTIONS,
-    ImageLimits,
     expand_inputs,
     find_twin,
-    image_header_size,
     iter_images,
     load_image,
     pair_twins,
 )
+from lasercal.sensing.image_header import ImageLimits
 from lasercal.sensing.pipeline import FramePipeline
 from tests._paths import SHARED_DATA
 from tests.sensing.test_reconstruct import RIG
@@ -159,29 +158,6 @@ def _png_bytes(width: int, height: int, *, fix_crc: bool = True) -> bytes:
     if fix_crc:
         data[29:33] = struct.pack(">I", zlib.crc32(bytes(data[12:29])))
     return bytes(data)
-
-
-@pytest.mark.parametrize("ext", [".png", ".jpg", ".bmp", ".tif", ".webp", ".ppm", ".pgm"])
-def test_image_header_size_reads_what_opencv_wrote(ext):
-    img = np.zeros((30, 70), np.uint8) if ext == ".pgm" else np.zeros((30, 70, 3), np.uint8)
-    assert image_header_size(cv2.imencode(ext, img)[1].tobytes()) == (70, 30)
-
-
-def test_image_header_size_patched_png_and_refusals():
-    assert image_header_size(_png_bytes(40000, 40000)) == (40000, 40000)
-    # a bad IHDR checksum is refused, as libpng refuses it, rather than trusted or ignored
-    with pytest.raises(InputImageError, match="IHDR checksum mismatch"):
-        image_header_size(_png_bytes(40000, 40000, fix_crc=False))
-    with pytest.raises(InputImageError, match="no frame .SOF. marker"):
-        image_header_size(b"\xff\xd8\xff\xd9" + bytes(8))
-    assert image_header_size(b"GIF89a" + bytes(20)) is None  # another format: OpenCV decides
-
-
-def test_image_header_size_jpeg_skips_app_segments_to_sof2():
-    # SOI, APP0 (16 bytes), SOF2 (progressive) 640x480
-    app0 = b"\xff\xe0" + struct.pack(">H", 16) + bytes(14)
-    sof2 = b"\xff\xc2" + struct.pack(">HBHHB", 11, 8, 480, 640, 3) + bytes(2)
-    assert image_header_size(b"\xff\xd8" + app0 + sof2) == (640, 480)
 
 
 def _png_chunk(kind: bytes, body: bytes) -> bytes:
