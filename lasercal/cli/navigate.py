@@ -8,10 +8,10 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from lasercal.cli._options import (
-    MaxMegapixelsOption,
     CropOption,
     ForceOption,
     JsonOption,
+    MaxMegapixelsOption,
     OrientationOption,
     PresetOption,
     QuietOption,
