@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lasercal.errors import ConfigError
 from lasercal.rig import Rig
-from lasercal.sensing.triangulate import Triangulated, _require_laser
+from lasercal.sensing.triangulate import Triangulated, require_laser
 
 __all__ = ["FrameMap", "LocalMapConfig", "LocalMapper", "Obstacle", "frame_map", "free_range"]
 
@@ -196,7 +196,7 @@ def free_range(rig: Rig) -> float:
     >>> round(free_range(rig), 4)  # (0.25 - 0.06) / tan(0.0875)
     2.1659
     """
-    plane = _require_laser(rig)
+    plane = require_laser(rig)
     T = rig.mount.T_robot_cam
     R, c = T[:3, :3], T[:3, 3]
     n_r = R @ plane.n
@@ -234,7 +234,7 @@ class LocalMapper:
 
     def __init__(self, rig: Rig, *, config: LocalMapConfig | None = None,
                  orientation: str = "horizontal") -> None:
-        self._plane = _require_laser(rig)
+        self._plane = require_laser(rig)
         self.rig = rig
         self.config = LocalMapConfig() if config is None else config
         self.orientation = orientation

@@ -24,7 +24,7 @@ from lasercal.errors import ConfigError, InputImageError, LasercalWarning
 from lasercal.rig import Rig
 from lasercal.sensing.localmap import FrameMap, LocalMapConfig, LocalMapper
 from lasercal.sensing.stripe import StripeConfig, StripeDetection, detect_stripe
-from lasercal.sensing.triangulate import Triangulated, Triangulator, _require_laser, plane_region
+from lasercal.sensing.triangulate import Triangulated, Triangulator, require_laser, plane_region
 
 __all__ = ["FramePipeline", "FrameResult", "PointCollector", "stripe_config"]
 
@@ -118,7 +118,7 @@ class FramePipeline:
 
     def __init__(self, rig: Rig, *, preset: str = "default", orientation: str | None = None,
                  localmap: LocalMapConfig | None = None, crop_to_plane: bool = True) -> None:
-        _require_laser(rig)
+        require_laser(rig)
         self.rig = rig
         self.stripe_config = stripe_config(preset, orientation)
         self.triangulator = Triangulator(rig)

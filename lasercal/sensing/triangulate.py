@@ -32,7 +32,7 @@ from lasercal.errors import ConfigError, LasercalError
 from lasercal.laser_plane import LaserPlane
 from lasercal.rig import Rig
 
-__all__ = ["Triangulated", "Triangulator", "plane_region", "triangulate"]
+__all__ = ["Triangulated", "Triangulator", "plane_region", "require_laser", "triangulate"]
 
 _ORIENTATIONS = ("horizontal", "vertical")
 
@@ -74,8 +74,24 @@ class Triangulated:
         return int(self.p_cam.shape[0])
 
 
-def _require_laser(rig: Rig) -> LaserPlane:
-    """The rig's laser plane; a camera-only rig (or no rig) is refused."""
+def require_laser(rig: Rig) -> LaserPlane:
+    """The rig's laser plane; a camera-only rig (or no rig) is refused.
+
+    Parameters
+    ----------
+    rig : Rig
+
+    Returns
+    -------
+    LaserPlane
+
+    Raises
+    ------
+    LasercalError
+        If the rig has no laser plane.
+    TypeError
+        If ``rig`` is not a :class:`lasercal.rig.Rig` (a programming error, not a user's).
+    """
     if not isinstance(rig, Rig):
         raise TypeError(f"rig: expected a lasercal.rig.Rig, got {type(rig).__name__}")
     if rig.laser is None:
@@ -146,7 +162,7 @@ class Triangulator:
     """
 
     def __init__(self, rig: Rig, *, tabulate: bool = True) -> None:
-        self._plane = _require_laser(rig)
+        self._plane = require_laser(rig)
         self.rig = rig
         cam = rig.camera
         n, k = self._plane.n, self._plane.k
@@ -345,7 +361,7 @@ def plane_region(rig: Rig, *, margin_px: int = 24, step_px: int = 2
     >>> plane_region(rig)  # horizon at v = 239.5 + 600 tan 5 deg = 292
     (268, 480, 0, 640)
     """
-    plane = _require_laser(rig)
+    plane = require_laser(rig)
     cam = rig.camera
     full = (0, cam.height, 0, cam.width)
     n, k = np.asarray(plane.n, dtype=np.float64), float(plane.k)
@@ -424,7 +440,7 @@ def triangulate(
     >>> tri.p_cam[0].round(6).tolist(), tri.valid.tolist()
     ([0.0, 0.06, 2.0], [True, False])
     """
-    _require_laser(rig)
+    require_laser(rig)
     if orientation not in _ORIENTATIONS:
         raise ConfigError(f"orientation: expected one of {_ORIENTATIONS}, got {orientation!r}")
     uv = _as_uv(uv)
