@@ -48,6 +48,7 @@ from lasercal.camera import Camera
 from lasercal.errors import InputImageError, LasercalWarning
 from lasercal.laser_plane import LaserPlane
 from lasercal.scene import Checkerboard
+from lasercal.sensing.image_header import image_header_size
 from lasercal.sensing.images import expand_inputs, load_image, pair_twins
 from lasercal.sensing.stripe import StripeConfig, detect_stripe
 
@@ -624,6 +625,35 @@ def _sources(
     return out
 
 
+def _image_size(image: Path | NDArray[np.uint8]) -> tuple[int, int] | None:
+    """``(width, height)`` of an in-memory image, or of a file from its header (not decoded)."""
+    if not isinstance(image, Path):
+        return int(np.shape(image)[1]), int(np.shape(image)[0])
+    try:
+        return image_header_size(image.read_bytes())
+    except (OSError, InputImageError):  # unreadable or corrupt: the pose is skipped later
+        return None
+
+
+def _check_sizes(sources: Sequence[_Source], camera: Camera) -> None:
+    """Refuse the first image whose size is not the camera's, before anything is detected.
+
+    Raises
+    ------
+    InputImageError
+        Names the file and both sizes.
+    """
+    for src in sources:
+        for image in (src.on, src.off):
+            size = None if image is None else _image_size(image)
+            if size is not None and size != (camera.width, camera.height):
+                name = str(image) if isinstance(image, Path) else src.name
+                raise InputImageError(
+                    f"{name}: image is {size[0]}x{size[1]} but the rig's camera is "
+                    f"{camera.width}x{camera.height}; calibrate the camera at this resolution "
+                    "or give images of the rig's size")
+
+
 def _laser_color(on: NDArray[np.uint8], off: NDArray[np.uint8] | None) -> _Color:
     """The laser's colour: the channel whose excess over the others (or over the twin) peaks."""
     if on.ndim != 3:
@@ -702,7 +732,8 @@ def calibrate_laser(
     Raises
     ------
     InputImageError
-        Too few usable poses (says how many and why), or unreadable inputs.
+        An image whose size is not the camera's (checked first, naming the file), too few
+        usable poses (says how many and why), or unreadable inputs.
     DegenerateGeometryError
         Stripe points that span no plane (says what to capture instead).
 
@@ -713,7 +744,9 @@ def calibrate_laser(
     """
     skipped: list[tuple[str, str]] = []
     observations = []
-    for src in _sources(stripe_inputs, config, skipped):
+    sources = _sources(stripe_inputs, config, skipped)
+    _check_sizes(sources, camera)
+    for src in sources:
         ob = _observe(src, board, config)
         if isinstance(ob, str):
             skipped.append((src.name, ob))

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from lasercal.calib.board import BoardConfig, alternative_board_sizes, detect_board
 from lasercal.calib.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_intrinsics
 from lasercal.camera import Camera
-from lasercal.errors import InputImageError, LasercalWarning
+from lasercal.errors import InputImageError, LasercalError, LasercalWarning
 from lasercal.frames import Mount
 from lasercal.io.atomic import atomic_path, atomic_write_text
 from lasercal.rig import Rig
@@ -98,6 +98,9 @@ class CalibrationRun:
     laser : LaserCalibration, KnownDistanceFit or None
     summary : dict
         JSON-able: the figures printed by the CLI and saved as ``summary.json``.
+    laser_error : str or None
+        Why the laser calibration failed when the intrinsics were fitted in this run (``rig``
+        then holds the camera only); None when it succeeded or was not asked for.
     """
 
     rig: Rig | None
@@ -105,6 +108,7 @@ class CalibrationRun:
     views: DetectedViews | None
     laser: LaserCalibration | KnownDistanceFit | None = None
     summary: dict[str, Any] = field(default_factory=dict)
+    laser_error: str | None = None
 
 
 def parse_board(text: str, square_m: float) -> Checkerboard:
@@ -416,12 +420,18 @@ def run_calibration(
     Returns
     -------
     CalibrationRun
+        With intrinsics fitted here (``checkerboard``) and a laser calibration that fails with a
+        :class:`~lasercal.errors.LasercalError`, the camera-only rig and the error's text in
+        ``laser_error``: the intrinsics are not lost.
 
     Raises
     ------
     InputImageError
         No usable inputs, no board anywhere (with a hint at the right size), too few views,
-        mixed image sizes, or contradictory options.
+        mixed image sizes, stripe images or known distances of another size than the camera's,
+        or contradictory options.
+    LasercalError
+        The laser calibration failed and the intrinsics were reused (``camera``).
     RigFileError
         ``camera`` is not a valid rig file.
     """
@@ -447,12 +457,21 @@ def run_calibration(
         for msg in intr.warnings:
             warnings.warn(msg, LasercalWarning, stacklevel=2)
     cam = base.camera if base is not None else (intr.camera if intr is not None else None)
-    laser = _calibrate_laser(cam, intr, board, stripes, known_distances, laser_config, rng)
+    laser, laser_error = None, None
+    try:
+        laser = _calibrate_laser(cam, intr, board, stripes, known_distances, laser_config, rng)
+    except LasercalError as err:
+        if intr is None:  # nothing fitted in this run would be lost
+            raise
+        laser_error = " ".join(str(err).split())
     rig = _build_rig(base, intr, views, laser, cam, checkerboard, stripes, known_distances)
     if rig is not None and mount is not None:
         rig = replace(rig, mount=mount)
-    return CalibrationRun(rig=rig, intrinsics=intr, views=views, laser=laser,
-                          summary=_summary(intr, views, laser, base))
+    summary = _summary(intr, views, laser, base)
+    if laser_error is not None:
+        summary["laser_error"] = laser_error
+    return CalibrationRun(rig=rig, intrinsics=intr, views=views, laser=laser, summary=summary,
+                          laser_error=laser_error)
 
 
 def _calibrate_laser(cam: Camera | None, intr: IntrinsicsResult | None, board: Checkerboard,
@@ -475,7 +494,14 @@ def _calibrate_laser(cam: Camera | None, intr: IntrinsicsResult | None, board: C
     if known is not None:
         from lasercal.calib import known_distance
 
-        return known_distance.fit_known_distances(known, cam)
+        data = known_distance.load_known_distances(known)
+        if cam is not None and data.image_size not in (None, (cam.width, cam.height)):
+            w, h = data.image_size
+            raise InputImageError(
+                f"{known}: stripe rows are of {w}x{h} images but the rig's camera is "
+                f"{cam.width}x{cam.height}; calibrate the camera at this resolution or measure "
+                "rows in images of the rig's size")
+        return known_distance.fit_known_distances(data, cam)
     return None
 
 

@@ -17,9 +17,10 @@ import typer
 if TYPE_CHECKING:
     from lasercal.sensing.image_header import ImageLimits
 
-__all__ = ["SKIPPED_EXIT_CODE", "CropOption", "ForceOption", "JsonOption", "MaxMegapixelsOption",
-           "OrientationOption", "PresetOption", "QuietOption", "StrictOption", "TwinOffOption",
-           "TwinOnOption", "check_strict", "image_limits", "refuse_no_frame", "twin_suffixes"]
+__all__ = ["SKIPPED_EXIT_CODE", "ColorOption", "CropOption", "ForceOption", "JsonOption",
+           "MaxMegapixelsOption", "OrientationOption", "PresetOption", "QuietOption",
+           "StrictOption", "TwinOffOption", "TwinOnOption", "check_strict", "image_limits",
+           "refuse_no_frame", "twin_suffixes"]
 
 #: Exit code of a ``--strict`` run that skipped frames (its outputs are written all the same).
 SKIPPED_EXIT_CODE = 3
@@ -29,6 +30,8 @@ PresetOption = Annotated[str, typer.Option(
 OrientationOption = Annotated[str | None, typer.Option(
     help="Stripe orientation: horizontal (a point per image column), vertical (per row) or auto "
     "(chosen per frame). Default: the preset's (horizontal for fast, else auto).")]
+ColorOption = Annotated[str, typer.Option(
+    help="Laser colour: red, green, blue or white (plain intensity); default red.")]
 CropOption = Annotated[bool, typer.Option(
     "--crop/--no-crop", metavar="", help="Search only the image rows the rig's laser sheet can "
     "reach (below its vanishing line), or the whole frame.")]

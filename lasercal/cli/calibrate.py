@@ -62,6 +62,9 @@ def calibrate(
 ) -> None:
     """Estimate the camera intrinsics (and the laser plane) and write the rig file.
 
+    If the intrinsics are fitted (-c) but the laser part fails, the camera-only rig (and the
+    report) is written and the command exits 2 saying why.
+
     Example: lasercal calibrate -c 'views/*.png' --board 9x6 --square 0.025 -o rig.yaml
     --report report/
     """
@@ -72,7 +75,7 @@ def calibrate(
     from lasercal.calib.board import BoardConfig
     from lasercal.calib.intrinsics import IntrinsicsConfig
     from lasercal.cli._common import emit_json, progress, report_warnings
-    from lasercal.errors import ConfigError, InputImageError
+    from lasercal.errors import ConfigError, InputImageError, LasercalError
     from lasercal.frames import Mount
     from lasercal.io import rigfile
     from lasercal.io.outdir import output_folder
@@ -114,6 +117,9 @@ def calibrate(
                    "report": [str(p) for p in written]})
     elif not quiet:
         _print_summary(result.summary, None if result.rig is None else out, report)
+    if result.laser_error is not None:  # the camera part is written; the run still failed
+        raise LasercalError(f"camera calibration written to {out}, but the laser calibration "
+                            f"failed: {result.laser_error}")
 
 
 def _print_summary(summary: dict[str, Any], out: Path | None, report: Path | None) -> None:

@@ -215,3 +215,17 @@ def test_accuracy_at_renderer_defaults_with_true_intrinsics():
     assert cal.n_poses_used == 8
     assert angle_deg(cal.plane.n, spec.plane.n) < 0.04
     assert abs(cal.plane.baseline - 0.06) < 2e-4
+
+
+def test_images_of_another_size_than_the_camera_are_refused_before_detection(monkeypatch):
+    def no_detection(*args, **kwargs):
+        raise AssertionError("detected before the size check")
+
+    monkeypatch.setattr("lasercal.calib.laser.detect_stripe", no_detection)
+    small = np.zeros((CAM.height // 2, CAM.width // 2, 3), np.uint8)
+    views = [StripeImage("good", np.zeros((CAM.height, CAM.width, 3), np.uint8)),
+             StripeImage("half", small)]
+    with pytest.raises(InputImageError, match=(
+            f"half: image is {CAM.width // 2}x{CAM.height // 2} but the rig's camera is "
+            f"{CAM.width}x{CAM.height}")):
+        calibrate_laser(views, CAM, BOARD)

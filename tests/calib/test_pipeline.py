@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import shutil
 
+import cv2
+import numpy as np
 import pytest
 
 from lasercal.calib.pipeline import CORNER_CACHE_NAME, run_calibration
+from lasercal.errors import InputImageError
+from lasercal.io import rigfile
 from lasercal.scene import Checkerboard
 from tests._paths import CALIB_DATA
 
@@ -83,3 +87,24 @@ def test_a_decompression_bomb_among_the_views_is_skipped_before_decoding(tmp_pat
                          Checkerboard())
     assert sum(c is not None for c in views.corners_uv) == \
         sum(c is not None for c in alone.corners_uv) >= 4
+
+
+@pytest.mark.filterwarnings("ignore::lasercal.errors.LasercalWarning")
+def test_a_failed_laser_part_returns_the_camera_rig_and_the_reason(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    views, stripes = tmp_path / "views", tmp_path / "stripes"
+    views.mkdir()
+    stripes.mkdir()
+    for name in VIEWS:
+        shutil.copy(CALIB_DATA / "checkerboard" / name, views / name)
+    cv2.imwrite(str(stripes / "pose_00_on.png"), np.zeros((240, 320), np.uint8))
+    cv2.imwrite(str(stripes / "pose_00_off.png"), np.zeros((240, 320), np.uint8))
+    run = run_calibration(board=BOARD, checkerboard=views, stripes=stripes)
+    assert run.rig is not None and run.rig.laser is None and run.laser is None
+    assert run.laser_error is not None and "320x240" in run.laser_error
+    assert run.summary["laser_error"] == run.laser_error and "camera" in run.summary
+    # intrinsics reused, none fitted here: nothing to keep, the error is raised
+    rig = tmp_path / "rig.yaml"
+    rigfile.save_rig(rig, run.rig)
+    with pytest.raises(InputImageError, match="320x240"):
+        run_calibration(board=BOARD, camera=rig, stripes=stripes)

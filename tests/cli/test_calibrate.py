@@ -12,7 +12,7 @@ from lasercal.calib.pipeline import CORNER_CACHE_NAME
 from lasercal.cli._common import handle_errors
 from lasercal.cli.calibrate import calibrate
 from lasercal.io.outdir import MANIFEST_NAME, output_folder
-from tests._paths import SHARED_DATA
+from tests._paths import CALIB_DATA, SHARED_DATA
 from tests.cli._faults import folder_files, kill_at, siblings
 
 DATA = SHARED_DATA
@@ -218,3 +218,50 @@ def test_a_foreign_report_folder_is_refused_without_force(app, views_dir, tmp_pa
     assert r.exit_code == 2 and "lasercal did not write it" in r.stderr
     assert r.stderr.strip().count("\n") == 0 and not (tmp_path / "rig.yaml").exists()
     assert folder_files(report) == {"notes.md": b"mine"}
+
+
+# ---- the rig's resolution meets the images' ----
+
+def test_stripes_of_another_resolution_than_the_rig_are_refused(app, tmp_path):
+    stripes = tmp_path / "stripes"
+    stripes.mkdir()
+    for src in sorted((CALIB_DATA / "stripes").glob("pose_0[0-3]_o*.png")):
+        img = cv2.imread(str(src))
+        cv2.imwrite(str(stripes / src.name), cv2.resize(img, (320, 240)))
+    out = tmp_path / "rig.yaml"
+    r = _invoke(app, "--camera", CALIB_DATA / "rig.yaml", "--stripes", stripes, "-o", out, "-q")
+    assert r.exit_code == 2, r.output
+    assert r.stderr.strip().count("\n") == 0, r.stderr  # one line
+    assert "pose_00_on.png: image is 320x240" in r.stderr and "640x480" in r.stderr
+    assert not out.exists()
+
+
+def test_known_distances_of_another_resolution_than_the_rig_are_refused(app, tmp_path):
+    known = tmp_path / "known.yaml"
+    known.write_text(yaml.safe_dump({"image_width": 320, "image_height": 240, "points": [
+        [160, 150, 300], [160, 130, 450], [160, 120, 600], [160, 115, 800]]}))
+    out = tmp_path / "rig.yaml"
+    r = _invoke(app, "--camera", CALIB_DATA / "rig.yaml", "--known-distances", known, "-o", out)
+    assert r.exit_code == 2, r.output
+    assert "320x240" in r.stderr and "640x480" in r.stderr and "known.yaml" in r.stderr
+    assert not out.exists()
+
+
+def test_camera_part_is_written_when_the_laser_part_fails(app, tmp_path):
+    stripes = tmp_path / "stripes"
+    stripes.mkdir()
+    for i in range(3):  # the rig's size, but no board and no stripe to find
+        for kind in ("on", "off"):
+            cv2.imwrite(str(stripes / f"pose_{i:02d}_{kind}.png"), np.zeros((480, 640), np.uint8))
+    out, report = tmp_path / "rig.yaml", tmp_path / "report"
+    r = _invoke(app, "-c", CALIB_DATA / "checkerboard", "--stripes", stripes, "-o", out,
+                "--report", report, "-q")
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and r.stderr.strip().count("\n") == 0, r.stderr
+    assert f"camera calibration written to {out}" in lines[0]
+    assert "laser calibration failed" in lines[0]
+    rig = yaml.safe_load(out.read_text())
+    assert "camera_matrix" in rig and "camera_quality" in rig and "laser_plane" not in rig
+    summary = json.loads((report / "summary.json").read_text())
+    assert "camera" in summary and "laser" not in summary and summary["laser_error"]
