@@ -25,10 +25,10 @@ import tempfile
 import threading
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import IO, Literal
 
 import cv2
 import numpy as np
@@ -114,14 +114,15 @@ def _natural_key(path: Path) -> list[object]:
 
 
 @contextmanager
-def _quiet_opencv() -> Iterator[None]:
+def _quiet_opencv(sink: IO[bytes] | None = None) -> Iterator[None]:
     """Keep OpenCV's, ffmpeg's and the codecs' own messages off stderr; log them at debug level.
 
     ffmpeg reads ``OPENCV_FFMPEG_LOGLEVEL`` when the first capture opens (``-8``: quiet; a value
     the user set is kept); OpenCV's logger is silenced for the call. libpng, libtiff and OpenCV's
     own AVI reader print with ``fprintf(stderr)``, which only a redirect of file descriptor 2
     catches: that is done in the main thread only, since fd 2 belongs to the whole process and
-    two threads swapping it could leave it pointing at a closed file.
+    two threads swapping it could leave it pointing at a closed file. ``sink``: an open temporary
+    file to catch it in, reused across the frames of a video (a new one costs about 30 us).
     """
     import cv2.utils.logging as cv_logging
 
@@ -130,7 +131,7 @@ def _quiet_opencv() -> Iterator[None]:
     cv_logging.setLogLevel(cv_logging.LOG_LEVEL_SILENT)
     try:
         if threading.current_thread() is threading.main_thread():
-            with _stderr_to_debug_log():
+            with _stderr_to_debug_log(sink):
                 yield
         else:
             yield
@@ -139,7 +140,7 @@ def _quiet_opencv() -> Iterator[None]:
 
 
 @contextmanager
-def _stderr_to_debug_log() -> Iterator[None]:
+def _stderr_to_debug_log(sink: IO[bytes] | None = None) -> Iterator[None]:
     """Point file descriptor 2 at a temporary file; log what was written there at debug level."""
     sys.stderr.flush()
     try:
@@ -149,7 +150,11 @@ def _stderr_to_debug_log() -> Iterator[None]:
     if saved < 0:
         yield
         return
-    with tempfile.TemporaryFile() as sink:
+    with ExitStack() as stack:
+        if sink is None:
+            sink = stack.enter_context(tempfile.TemporaryFile())
+        sink.seek(0)
+        sink.truncate()
         os.dup2(sink.fileno(), 2)
         try:
             yield
@@ -334,6 +339,7 @@ def expand_inputs(inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[st
 def _iter_video(path: Path, on_error: str, limits: ImageLimits) -> Iterator[ImageItem]:
     with _quiet_opencv():
         cap = cv2.VideoCapture(str(path))
+    stack = ExitStack()
     try:
         if not cap.isOpened():
             yield _failed(path, str(path), None, f"{path}: cannot open as a video", on_error)
@@ -345,8 +351,9 @@ def _iter_video(path: Path, on_error: str, limits: ImageLimits) -> Iterator[Imag
             yield _failed(path, str(path), None, str(err), on_error)
             return
         i = 0
+        sink = stack.enter_context(tempfile.TemporaryFile())
         while True:
-            with _quiet_opencv():
+            with _quiet_opencv(sink):
                 ok, bgr = cap.read()
             if not ok or bgr is None:
                 break
@@ -357,6 +364,7 @@ def _iter_video(path: Path, on_error: str, limits: ImageLimits) -> Iterator[Imag
             yield _failed(path, str(path), None, f"{path}: video has no readable frame",
                           on_error)
     finally:
+        stack.close()
         cap.release()
 
 
