@@ -15,12 +15,15 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+
     from lasercal.sensing.image_header import ImageLimits
+    from lasercal.sensing.reconstruct import FrameInput
 
 __all__ = ["SKIPPED_EXIT_CODE", "ColorOption", "CropOption", "ForceOption", "JsonOption",
            "MaxMegapixelsOption", "OrientationOption", "PresetOption", "QuietOption",
-           "StrictOption", "TwinOffOption", "TwinOnOption", "check_strict", "image_limits",
-           "refuse_no_frame", "twin_suffixes"]
+           "StrictOption", "TwinOffOption", "TwinOnOption", "check_strict", "frame_inputs",
+           "image_limits", "refuse_no_frame", "twin_suffixes"]
 
 #: Exit code of a ``--strict`` run that skipped frames (its outputs are written all the same).
 SKIPPED_EXIT_CODE = 3
@@ -146,3 +149,30 @@ def image_limits(max_megapixels: float) -> ImageLimits:
     from lasercal.sensing.image_header import ImageLimits
 
     return ImageLimits(max_pixels=round(max_megapixels * 1e6))
+
+
+def frame_inputs(inputs: list[str], *, twin_on: str | None, twin_off: str | None,
+                 max_megapixels: float) -> Iterator[FrameInput]:
+    """The frames of a command's inputs, as the shared options ask for them.
+
+    The options are checked now (a lone ``--twin-on`` is refused before any work starts); the
+    frames are read one by one as the command consumes them
+    (:func:`lasercal.sensing.reconstruct.iter_frames`).
+
+    Parameters
+    ----------
+    inputs : list of str
+        Files, folders, globs or videos.
+    twin_on, twin_off : str or None
+        ``--twin-on`` and ``--twin-off``.
+    max_megapixels : float
+        ``--max-megapixels``.
+
+    Returns
+    -------
+    iterator of FrameInput
+    """
+    from lasercal.sensing.reconstruct import iter_frames
+
+    twin = twin_suffixes(twin_on, twin_off)
+    return iter_frames(inputs, twin=twin, limits=image_limits(max_megapixels))

@@ -47,16 +47,15 @@ def detect(
     Example: lasercal detect 'run/*.png' -o detect/ --color green
     """
     from lasercal.cli._common import emit_json, progress, report_warnings
-    from lasercal.cli._options import image_limits, refuse_no_frame, twin_suffixes
+    from lasercal.cli._options import frame_inputs, refuse_no_frame
     from lasercal.io.outdir import output_folder
     from lasercal.sensing.detect_run import write_detection
-    from lasercal.sensing.reconstruct import iter_frames
 
     silent = quiet or json_out
-    twin = twin_suffixes(twin_on, twin_off)
+    items = frame_inputs(inputs, twin_on=twin_on, twin_off=twin_off,
+                         max_megapixels=max_megapixels)
     with report_warnings(quiet=silent) as messages, \
             output_folder(out, command="detect", force=force) as tmp:
-        items = iter_frames(inputs, twin=twin, limits=image_limits(max_megapixels))
         frames = progress(items, total=None, label="detect", quiet=silent)
         run, written = write_detection(tmp, frames, preset=preset, orientation=orientation,
                                        color=color, overlay_every=overlay_every)

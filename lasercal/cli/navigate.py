@@ -54,18 +54,17 @@ def navigate(
     Example: lasercal navigate 'run/*.png' --calib rig.yaml -o nav/
     """
     from lasercal.cli._common import console, emit_json, report_warnings
-    from lasercal.cli._options import check_strict, image_limits, refuse_no_frame, twin_suffixes
+    from lasercal.cli._options import check_strict, frame_inputs, refuse_no_frame
     from lasercal.io import rigfile
     from lasercal.io.outdir import output_folder
     from lasercal.nav.replay import replay_sequence
-    from lasercal.sensing.reconstruct import iter_frames
 
     silent = quiet or json_out
-    twin = twin_suffixes(twin_on, twin_off)
+    items = frame_inputs(frames, twin_on=twin_on, twin_off=twin_off,
+                         max_megapixels=max_megapixels)
     rig = rigfile.load_laser_rig(calib)
     with report_warnings(quiet=silent), \
             output_folder(out, command="navigate", force=force) as tmp:
-        items = iter_frames(frames, twin=twin, limits=image_limits(max_megapixels))
         result = replay_sequence(items, rig, fps=fps, preset=preset, orientation=orientation,
                                  crop_to_plane=crop)
         n_skipped = len(result.skipped)

@@ -52,21 +52,21 @@ def reconstruct(
     Example: lasercal reconstruct 'run/*.png' --calib rig.yaml -o recon/ --poses poses.csv
     """
     from lasercal.cli._common import emit_json, progress, report_warnings
-    from lasercal.cli._options import check_strict, image_limits, refuse_no_frame, twin_suffixes
+    from lasercal.cli._options import check_strict, frame_inputs, refuse_no_frame
     from lasercal.io import rigfile
     from lasercal.io.outdir import output_folder
     from lasercal.io.poses import read_poses
-    from lasercal.sensing.reconstruct import ReconstructConfig, iter_frames, write_reconstruction
+    from lasercal.sensing.reconstruct import ReconstructConfig, write_reconstruction
     from lasercal.sensing.reconstruct import reconstruct as run
 
     silent = quiet or json_out
-    twin = twin_suffixes(twin_on, twin_off)
+    items = frame_inputs(inputs, twin_on=twin_on, twin_off=twin_off,
+                         max_megapixels=max_megapixels)
     config = ReconstructConfig(preset=preset, orientation=orientation, crop_to_plane=crop)
     rig = rigfile.load_laser_rig(calib)
     pose_table = None if poses is None else read_poses(poses)
     with report_warnings(quiet=silent) as messages, \
             output_folder(out, command="reconstruct", force=force) as tmp:
-        items = iter_frames(inputs, twin=twin, limits=image_limits(max_megapixels))
         frames = progress(items, total=None, label="reconstruct", quiet=silent)
         rec = run(frames, rig, poses=pose_table, config=config)
         refuse_no_frame(len(rec.frames), rec.n_skipped,
