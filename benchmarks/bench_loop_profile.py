@@ -115,7 +115,9 @@ def instrument():
         mod = sys.modules.get(module)
         if mod is not None and hasattr(mod, "update_memory"):
             mod.update_memory = timed("memory", mod.update_memory)
-    loop.robot_collides = timed("collision", loop.robot_collides)
+    for name in ("robot_collides", "footprint_collides"):   # whichever the code has
+        if hasattr(loop, name):
+            setattr(loop, name, timed("collision", getattr(loop, name)))
 
 
 def barn_world(n):

@@ -1,7 +1,8 @@
 """Navigation benchmark: the paper's Fig. 11 world jittered, and seeded BARN-style random worlds.
 
-Runs the Table 1 policy and the DWA reference planner on the same sensor, side by side, and
-prints success / collision / timeout rates, mean time to the target and path length over the
+Runs the Table 1 policy and the reference planners on the same sensor, side by side: ``dwa``,
+DWA under a global planner with recovery (as ROS's move_base), and ``dwa-local``, DWA alone.
+Prints success / collision / timeout rates, mean time to the target and path length over the
 straight-line distance (successful runs only).
 
     python benchmarks/bench_nav.py                       # everything through the images
@@ -14,10 +15,11 @@ reconstruct``, for the jittered Fig. 11 copies and the random worlds alike: abou
 replaces the random worlds' images by the exact laser ray cast, which feeds the same FrameMap
 to the same planners, in a few minutes.
 
-Both planners keep obstacle returns in the odometry frame over the same horizon (the defaults
-of ``PolicyConfig().memory`` and ``DWAConfig.memory_*`` agree); ``--planners
-table1,dwa,dwa-short`` adds DWA with a shorter memory (90 frames = 3 s, 1.2 m, every 4th
-column). Failed runs are listed under each table with what they hit.
+All planners keep obstacle returns in the odometry frame: ``dwa`` in Table 1's memory (kept
+up to 6 m instead of 1.5 m, for its global map), ``dwa-local`` in its own over the same horizon
+(the defaults of ``PolicyConfig().memory`` and ``DWAConfig.memory_*`` agree); ``--planners
+table1,dwa,dwa-local,dwa-short`` adds DWA alone with a shorter memory (90 frames = 3 s, 1.2 m,
+every 4th column). Failed runs are listed under each table with what they hit.
 
 Each run is one :func:`lasercal.sim.evaluate.run_one` (the code of ``lasercal evaluate``), seeded
 by its world's index, and the runs are spread over a Dask ``LocalCluster`` of ``--jobs``
@@ -58,10 +60,10 @@ SHORT_MEMORY = DWAConfig(memory_frames=90, memory_range_m=1.2, memory_stride=4)
 
 
 def sim_configs(labels, args):
-    """Planner label -> SimConfig; ``dwa-short`` is DWA with :data:`SHORT_MEMORY`."""
+    """Planner label -> SimConfig; ``dwa-short`` is ``dwa-local`` with :data:`SHORT_MEMORY`."""
     out = {}
     for label in labels:
-        name = "dwa" if label == "dwa-short" else label
+        name = "dwa-local" if label == "dwa-short" else label
         cfg = planner_configs([name], time_limit_s=args.time_limit,
                               frame_scale=args.frame_scale)[name]
         out[label] = replace(cfg, dwa=SHORT_MEMORY) if label == "dwa-short" else cfg
@@ -139,8 +141,9 @@ def main():
                     help="sensor for the Fig. 11 copies")
     ap.add_argument("--random-sensor", default="pipeline", choices=("pipeline", "truth"),
                     help="sensor for the random worlds")
-    ap.add_argument("--planners", default="table1,dwa",
-                    help="comma-separated: table1, dwa, dwa-short (DWA with a 3 s memory)")
+    ap.add_argument("--planners", default="table1,dwa,dwa-local",
+                    help="comma-separated: table1, dwa, dwa-local, dwa-short (dwa-local with a "
+                    "3 s memory)")
     ap.add_argument("--frame-scale", type=float, default=0.5, help="0.5: 320x240 frames")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per run")
     ap.add_argument("--seed", type=int, default=0)

@@ -121,11 +121,18 @@ class Target:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """The robot: start pose (x, y, theta) in frame W and its footprint."""
+    """The robot: start pose (x, y, theta) in frame W and its footprint.
+
+    ``footprint_radius_m`` is the circle the planners keep clear; ``width_m`` the width Table 1
+    steers by. With ``length_m`` (along the heading) the simulator checks collisions on the
+    ``width_m x length_m`` rectangle centred on the pose, the body a benchmark such as BARN
+    tests; without it, on the circle (:func:`lasercal.sim.collision.footprint_collides`).
+    """
 
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
     footprint_radius_m: float = 0.2
     width_m: float = 0.40
+    length_m: float | None = None
 
 
 @dataclass(frozen=True)

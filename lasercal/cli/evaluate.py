@@ -104,7 +104,7 @@ def _load_worlds(names: list[str], calib: Path | None) -> tuple[list[EvalWorld],
     from lasercal.errors import ConfigError, LasercalError
     from lasercal.io import rigfile
     from lasercal.io.worldfile import dump_world, load_world
-    from lasercal.sim.collision import robot_collides
+    from lasercal.sim.collision import footprint_collides
     from lasercal.sim.evaluate import EvalWorld
     from lasercal.sim.worlds import bundled_worlds, world_path
 
@@ -122,7 +122,7 @@ def _load_worlds(names: list[str], calib: Path | None) -> tuple[list[EvalWorld],
         world = load_world(path)
         if world.target is None:
             raise LasercalError(f"{path}: the world has no target; evaluate needs a goal")
-        hit = robot_collides(world, world.robot.start[:2], world.robot.footprint_radius_m)
+        hit = footprint_collides(world, world.robot.start, world.robot)
         if hit is not None:
             raise LasercalError(f"{path}: the robot's start overlaps {hit}")
         rig_file = calib if calib is not None else (Path(world.rig) if world.rig else None)

@@ -19,8 +19,9 @@ def simulate(
     calib: Annotated[Path | None, typer.Option(
         "--calib", exists=True, dir_okay=False,
         help="Rig file. Default: the world's 'rig', else the built-in paper rig.")] = None,
-    planner: Annotated[str, typer.Option(help="table1 (the paper's policy) or dwa.")
-    ] = "table1",
+    planner: Annotated[str, typer.Option(
+        help="table1 (the paper's policy), dwa (DWA under a global planner, as ROS move_base) "
+        "or dwa-local (DWA alone).")] = "table1",
     sensor: Annotated[str, typer.Option(
         help="pipeline (render + full image pipeline) or truth (exact laser ray cast).")
     ] = "pipeline",
@@ -65,9 +66,10 @@ def simulate(
         path.parent / scene.rig if scene.rig is not None else None)
     rig = rigfile.load_rig(rig_file) if rig_file is not None else None
     # SimConfig checks planner and sensor against its Literal choices
-    config = sim.SimConfig(planner=cast(Any, planner), sensor=cast(Any, sensor),
-                           frame_scale=frame_scale, time_limit_s=time_limit, rng=seed,
-                           wheel_slip=slip, keep_frames=frame_every if frames else 0)
+    config = sim.for_robot(sim.SimConfig(
+        planner=cast(Any, planner), sensor=cast(Any, sensor), frame_scale=frame_scale,
+        time_limit_s=time_limit, rng=seed, wheel_slip=slip,
+        keep_frames=frame_every if frames else 0), scene.robot)
     with output_folder(out, command="simulate", force=force) as tmp:
         result = sim.simulate(scene, rig, config=config)
         files = write_sim_outputs(tmp, result, frames=frames)

@@ -49,8 +49,8 @@ def import_world(
     """Read a Gazebo world's static cylinders and boxes into a world YAML file.
 
     Models lasercal cannot represent (meshes, spheres, includes, moving or tilted models) are
-    skipped and named in one warning. The robot's footprint is kept as the circle through the
-    corners of its rectangle (the simulator's collision check is a circle).
+    skipped and named in one warning. The robot keeps its rectangle (the simulator checks
+    collisions on it) and the circle through its corners (the planners keep that clear).
 
     Example (a BARN world: start facing +y, goal 10 m ahead):
     lasercal world import world_5.world -o world_5.yaml --start=-2.25,3,1.5708
@@ -80,7 +80,8 @@ def import_world(
                "boxes": len(w.boxes), "models": result.n_models, "skipped": list(result.skipped),
                "start": list(w.robot.start), "goal": list(w.target.position) if w.target else None,
                "footprint_radius_m": w.robot.footprint_radius_m, "width_m": w.robot.width_m,
-               "reference_path_points": len(w.reference_path), "warnings": warned}
+               "length_m": w.robot.length_m, "reference_path_points": len(w.reference_path),
+               "warnings": warned}
     if json_out:
         emit_json(summary)
     elif not quiet:

@@ -70,11 +70,11 @@ class SdfImport:
 
 def robot_from_size(width_m: float, length_m: float, *,
                     start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> RobotSpec:
-    """A robot of a rectangular footprint as lasercal's circle: the circle around the rectangle.
+    """A robot of a rectangular body, and the circle around it for the planners.
 
-    The closed loop checks collisions on a circle (:mod:`lasercal.sim.collision`); the circle
-    through the rectangle's corners never misses a contact the rectangle would make, and flags
-    some it would not (beside the robot, up to the radius less half the width).
+    The closed loop checks collisions on the rectangle (:mod:`lasercal.sim.collision`); the
+    planners keep the circle through its corners clear, which never misses a contact the
+    rectangle would make.
 
     Parameters
     ----------
@@ -86,7 +86,7 @@ def robot_from_size(width_m: float, length_m: float, *,
     Returns
     -------
     RobotSpec
-        ``footprint_radius_m = hypot(width, length) / 2``, ``width_m = width_m``.
+        ``footprint_radius_m = hypot(width, length) / 2``, ``width_m`` and ``length_m``.
 
     Raises
     ------
@@ -102,7 +102,7 @@ def robot_from_size(width_m: float, length_m: float, *,
         raise WorldFileError(f"robot size: expected positive widths and lengths in metres, got "
                              f"{width_m} x {length_m}")
     return RobotSpec(start=start, footprint_radius_m=math.hypot(width_m, length_m) / 2,
-                     width_m=width_m)
+                     width_m=width_m, length_m=length_m)
 
 
 def read_reference_path(path: str | os.PathLike[str], *,

@@ -5,6 +5,7 @@ Schema (every field but ``cylinders``/``boxes``/``walls`` entries' geometry is o
     format_version: 1
     floor: {albedo: 0.35}
     robot: {start: [0.0, 0.0, 0.0], footprint_radius_m: 0.2, width_m: 0.40}   # x, y, theta_deg
+                                   # optional length_m: collisions on the body's rectangle
     target: {position: [4.2, 0.3], radius: 0.08, height: 0.30, color: [0.05, 0.6, 0.1]}
     cylinders:
       - {center: [1.5, -0.05], radius: 0.25, height: 0.6, albedo: 0.6}
@@ -17,8 +18,8 @@ Schema (every field but ``cylinders``/``boxes``/``walls`` entries' geometry is o
 
 World frame W: metres, z up, floor at z = 0; the robot's start heading is in degrees in the file
 and radians in :class:`~lasercal.scene.RobotSpec`. Unknown keys are errors, so a typo is caught.
-``reference_path`` (``World.reference_path``) is written only when the world has one, so files
-without it read as before.
+``reference_path`` (``World.reference_path``) and the robot's ``length_m`` are written only
+when the world has them, so files without them read as before.
 The text is read by :mod:`lasercal.io.yaml_reader`: no anchors or aliases, at most 10 MB, in time
 linear in its size.
 """
@@ -134,11 +135,14 @@ def loads_world(text: str, *, source: str = "world file") -> World:
              if "floor" in top.map else 0.35)
     robot = RobotSpec()
     if "robot" in top.map:
-        f = _Fields(top.map["robot"], "robot", source, {"start", "footprint_radius_m", "width_m"})
+        f = _Fields(top.map["robot"], "robot", source, {"start", "footprint_radius_m", "width_m",
+                                                      "length_m"})
         x, y, th = f.vector("start", 3, (0.0, 0.0, 0.0))
         robot = RobotSpec(start=(x, y, math.radians(th)),
                           footprint_radius_m=f.number("footprint_radius_m", 0.2, positive=True),
-                          width_m=f.number("width_m", 0.40, positive=True))
+                          width_m=f.number("width_m", 0.40, positive=True),
+                          length_m=(f.number("length_m", 0.0, positive=True)
+                                    if "length_m" in f.map else None))
     target = None
     if "target" in top.map:
         f = _Fields(top.map["target"], "target", source, {"position", "radius", "height", "color"})
@@ -245,6 +249,8 @@ def dump_world(world: World) -> str:
     d["robot"] = {"start": [x, y, math.degrees(th)],
                   "footprint_radius_m": world.robot.footprint_radius_m,
                   "width_m": world.robot.width_m}
+    if world.robot.length_m is not None:
+        d["robot"]["length_m"] = world.robot.length_m
     if world.target is not None:
         t = world.target
         d["target"] = {"position": list(t.position), "radius": t.radius, "height": t.height,

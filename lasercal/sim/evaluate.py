@@ -4,9 +4,7 @@ A run is a world, a planner, a seed and a sensor (:class:`EvalRun`); :func:`run_
 with :func:`lasercal.sim.loop.simulate` and returns its :class:`RunRecord`. Each planner label
 maps to a :class:`~lasercal.sim.loop.SimConfig` (:func:`planner_configs` for the loop's own
 planners; a caller may add variants, such as a DWA with another memory); the run sets its
-sensor and seed, and tells the planners the world's robot: ``PolicyConfig.robot_width_m`` is
-``RobotSpec.width_m`` and ``DWAConfig.robot_radius_m`` the footprint radius (for the default
-robot these are the configs' defaults, so nothing changes).
+sensor and seed, and tells the planners the world's robot (:func:`lasercal.sim.loop.for_robot`).
 
 Outcomes are BARN's three: ``success``, ``collision`` or ``timeout``. A run that stops for good
 short of the target (the loop's ``stopped_short``) would stand there until the time runs out,
@@ -34,7 +32,7 @@ import numpy as np
 from lasercal.errors import ConfigError
 from lasercal.rig import Rig
 from lasercal.scene import World
-from lasercal.sim.loop import PLANNERS, SimConfig, SimResult, simulate
+from lasercal.sim.loop import PLANNERS, SimConfig, SimResult, for_robot, simulate
 from lasercal.sim.metrics import barn_metric, reference_length_m, wilson_interval
 
 if TYPE_CHECKING:
@@ -235,10 +233,8 @@ def run_one(world: EvalWorld, run: EvalRun, config: SimConfig, *,
     """
     if world.world.target is None:
         raise ConfigError(f"{world.name}: the world has no target; evaluate needs a goal")
-    robot = world.world.robot
-    cfg = replace(config, sensor=cast(Any, run.sensor), rng=run.seed,
-                  policy=replace(config.policy, robot_width_m=robot.width_m),
-                  dwa=replace(config.dwa, robot_radius_m=robot.footprint_radius_m))
+    cfg = replace(for_robot(config, world.world.robot), sensor=cast(Any, run.sensor),
+                  rng=run.seed)
     if success_radius_m is not None:  # the loop ends there too: nothing after it counts
         cfg = replace(cfg, reach_tolerance_m=max(cfg.reach_tolerance_m,
                                                  success_radius_m - cfg.policy.d_s))

@@ -4,16 +4,18 @@ Each step at ``rate_hz`` (30 Hz, the paper's rate): the renderer (:mod:`lasercal
 mode) draws the camera's view with the laser on; the pipeline of ``lasercal reconstruct``
 (:class:`lasercal.sensing.pipeline.FramePipeline`: stripe, triangulation, local map) turns it
 into obstacles and a scan, :func:`lasercal.nav.target.detect_target` finds the marker;
-the planner (Table 1, :mod:`lasercal.nav.policy`, or the DWA reference,
-:mod:`lasercal.nav.reference`) sets the wheel speeds; exact differential-drive kinematics
+the planner (one of :data:`PLANNERS`: Table 1, :mod:`lasercal.nav.policy`; DWA under a global
+planner, :mod:`lasercal.nav.dwa`; or DWA alone, :mod:`lasercal.nav.reference`) sets the wheel
+speeds; exact differential-drive kinematics
 (:mod:`lasercal.nav.kinematics`) move the robot. The planner sees only odometry (the commanded
 wheel speeds integrated, optionally with wheel slip in the true motion), never the true pose.
 
 ``sensor="truth"`` replaces render + stripe detection by an exact ray cast of the laser sheet
 (:mod:`lasercal.sim.sensors`): the same FrameMap path, for quick runs and tests.
 
-Collisions are checked every step on the robot's footprint (a circle of
-``RobotSpec.footprint_radius_m``) against cylinders, boxes, walls and the target post. A run ends
+Collisions are checked every step on the robot's body (its rectangle when ``RobotSpec.length_m``
+is given, else the circle of ``RobotSpec.footprint_radius_m``) against cylinders, boxes, walls
+and the target post. A run ends
 with ``reached`` (true distance to the target within ``d_s + reach_tolerance_m``),
 ``collision``, ``stopped_short`` (the policy declared arrival elsewhere) or ``timeout``.
 """
@@ -21,7 +23,7 @@ with ``reached`` (true distance to the target within ``d_s + reach_tolerance_m``
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,21 +37,27 @@ from lasercal.frames import (
 )
 from lasercal.laser_plane import LaserPlane
 from lasercal.nav.control import ControlConfig, WheelCommand
+from lasercal.nav.dwa import DWAPlannerConfig, DWAPlannerState, dwa_planner_step
 from lasercal.nav.kinematics import DriveSpec, integrate_pose
 from lasercal.nav.policy import Decision, PolicyConfig, PolicyState, decide, wheel_command
 from lasercal.nav.reference import DWAConfig, dwa_command, remember_points
 from lasercal.nav.target import TargetConfig
 from lasercal.rig import Rig
-from lasercal.scene import World
-from lasercal.sim.collision import robot_collides
+from lasercal.scene import RobotSpec, World
+from lasercal.sim.collision import footprint_collides
 from lasercal.sim.render.config import RenderConfig
 from lasercal.sim.sensors import PipelineSensor, SensorReading, TruthSensor
 
-__all__ = ["PLANNERS", "SimConfig", "SimEvent", "SimResult", "default_sim_rig", "scaled_camera",
-           "simulate"]
+__all__ = ["PLANNERS", "PlannerName", "SimConfig", "SimEvent", "SimResult", "default_sim_rig",
+           "for_robot", "scaled_camera", "simulate"]
 
-#: The planners a run can use (``SimConfig.planner``).
-PLANNERS: tuple[str, ...] = ("table1", "dwa")
+PlannerName = Literal["table1", "dwa", "dwa-local"]
+#: The planners :class:`SimConfig` accepts (``lasercal evaluate --planner`` lists these), on the
+#: same sensor, memory, robot and time limit: ``table1``, the paper's policy
+#: (:func:`lasercal.nav.policy.decide`); ``dwa``, DWA under a global planner with recovery, as
+#: ROS's move_base (:func:`lasercal.nav.dwa.dwa_planner_step`); ``dwa-local``, DWA alone with its
+#: own obstacle memory (:func:`lasercal.nav.reference.dwa_command`).
+PLANNERS: tuple[str, ...] = get_args(PlannerName)
 
 
 @dataclass(frozen=True)
@@ -62,8 +70,8 @@ class SimConfig:
         Frames (and control steps) per simulated second.
     time_limit_s : float
         Simulated time after which the run ends with ``timeout``.
-    planner : {"table1", "dwa"}
-        The paper's policy or the reference dynamic window approach, on the same FrameMap.
+    planner : {"table1", "dwa", "dwa-local"}
+        One of :data:`PLANNERS`, all on the same FrameMap.
     sensor : {"pipeline", "truth"}
         Full image pipeline, or the exact laser ray cast (module docstring).
     frame_scale : float
@@ -81,7 +89,12 @@ class SimConfig:
         range (``docs/paper-errata.md``), and 60 does at 320x240 (318 of 320 columns for the
         default rig).
     policy, control, drive, dwa, target : configs
-        Of the policy, the controllers, the robot, the reference planner and the marker detector.
+        Of the policy, the controllers, the robot, ``dwa-local`` and the marker detector.
+    dwa_planner : DWAPlannerConfig
+        Of ``dwa``: its local DWA, global planner and recovery. Its memory, robot width and
+        target exclusion are replaced by the policy's (the same map and robot as Table 1), its
+        DWA's period and ``d_s`` by ``rate_hz`` and the policy's, as for ``dwa-local``, and its
+        DWA's ``robot_radius_m`` by ``dwa.robot_radius_m`` (one footprint for both DWAs).
     wheel_slip : float
         Relative standard deviation of each wheel's true speed about the command (odometry drift).
     reach_tolerance_m : float
@@ -94,7 +107,7 @@ class SimConfig:
 
     rate_hz: float = 30.0
     time_limit_s: float = 60.0
-    planner: Literal["table1", "dwa"] = "table1"
+    planner: PlannerName = "table1"
     sensor: Literal["pipeline", "truth"] = "pipeline"
     frame_scale: float = 0.5
     render: RenderConfig | None = None
@@ -104,6 +117,7 @@ class SimConfig:
     control: ControlConfig = field(default_factory=ControlConfig)
     drive: DriveSpec = field(default_factory=DriveSpec)
     dwa: DWAConfig = field(default_factory=DWAConfig)
+    dwa_planner: DWAPlannerConfig = field(default_factory=DWAPlannerConfig)
     target: TargetConfig = field(default_factory=TargetConfig)
     wheel_slip: float = 0.0
     reach_tolerance_m: float = 0.15
@@ -112,7 +126,7 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
-            raise ConfigError(f"SimConfig.planner: expected 'table1' or 'dwa', got "
+            raise ConfigError(f"SimConfig.planner: expected one of {', '.join(PLANNERS)}, got "
                               f"{self.planner!r}")
         if self.sensor not in ("pipeline", "truth"):
             raise ConfigError(f"SimConfig.sensor: expected 'pipeline' or 'truth', got "
@@ -122,6 +136,31 @@ class SimConfig:
                              "(0, 4]")
         if self.wheel_slip < 0 or self.keep_frames < 0:
             raise ConfigError("SimConfig: wheel_slip and keep_frames must be >= 0")
+
+
+def for_robot(config: SimConfig, robot: RobotSpec) -> SimConfig:
+    """The configuration with the planners told the robot's size.
+
+    Table 1 steers by ``RobotSpec.width_m`` (``PolicyConfig.robot_width_m``), both DWAs keep
+    the footprint circle clear (``DWAConfig.robot_radius_m``). For the default robot these are
+    the configurations' defaults.
+
+    Parameters
+    ----------
+    config : SimConfig
+    robot : lasercal.scene.RobotSpec
+
+    Returns
+    -------
+    SimConfig
+
+    Examples
+    --------
+    >>> for_robot(SimConfig(), RobotSpec(footprint_radius_m=0.333, width_m=0.43)).dwa.robot_radius_m
+    0.333
+    """
+    return replace(config, policy=replace(config.policy, robot_width_m=robot.width_m),
+                   dwa=replace(config.dwa, robot_radius_m=robot.footprint_radius_m))
 
 
 @dataclass(frozen=True)
@@ -163,7 +202,8 @@ class SimResult:
     commands : (N - 1, 2) float array
         ``(omega_l, omega_r)`` of every step, rad/s.
     decisions : tuple of str
-        Per step, the decision (``keep_heading``, ..., or ``dwa``).
+        Per step, the decision (``keep_heading``, ..., ``dwa``, ``recovery_rotate``,
+        ``recovery_back_off``).
     reasons : tuple of str
         Per step, why.
     n_obstacles : (N - 1,) int array
@@ -274,10 +314,17 @@ class _Stages:
 
 
 class _Planner:
-    """Table 1 (with its state) or DWA (with a target remembered through odometry)."""
+    """Table 1 (with its state), DWA under a global planner, or DWA alone (module docstring)."""
 
     def __init__(self, config: SimConfig) -> None:
         self.config, self.state = config, PolicyState()
+        pc, dp = config.policy, config.dwa_planner
+        dwa = replace(dp.dwa, period_s=1.0 / config.rate_hz, d_s=pc.d_s,
+                      robot_radius_m=config.dwa.robot_radius_m)
+        self.dwa_config = replace(dp, dwa=dwa, memory=pc.memory,
+                                  robot_width_m=pc.robot_width_m,
+                                  target_exclusion_m=pc.target_exclusion_m)
+        self.dwa_state = DWAPlannerState()
         self.target_odom: tuple[float, float] | None = None
         self.vel = (0.0, 0.0)
         self.mem = (np.zeros((0, 2)), np.zeros(0, np.int_))
@@ -292,6 +339,17 @@ class _Planner:
             cmd = wheel_command(dec, config=cfg.policy, control=cfg.control)
             stage = dec.kind.value if dec.detour is None else f"avoid_{dec.detour}"
             return cmd, dec.kind.value, stage, dec.reason
+        if cfg.planner == "dwa":
+            step, self.dwa_state = dwa_planner_step(
+                reading.frame_map, reading.target_robot, self.dwa_state, odom_pose=odom,
+                drive=cfg.drive, config=self.dwa_config)
+            return step.command, step.decision, step.decision, step.reason
+        return self._dwa_local(reading, odom)
+
+    def _dwa_local(self, reading: SensorReading, odom: NDArray
+                   ) -> tuple[WheelCommand, str, str, str]:
+        """DWA alone: a target remembered through odometry, its own obstacle memory."""
+        cfg = self.config
         if reading.target_robot is not None:
             tx, ty = robot_to_world_xy(odom, [reading.target_robot])[0]
             self.target_odom = (float(tx), float(ty))
@@ -323,7 +381,7 @@ def _check_world(world: World, rig: Rig) -> None:
         raise ConfigError("rig: has no laser plane; simulate needs a calibrated laser "
                          "(run lasercal calibrate --stripes, or use sim.default_sim_rig())")
     start = world.robot.start
-    hit = robot_collides(world, start[:2], world.robot.footprint_radius_m)
+    hit = footprint_collides(world, start, world.robot)
     if hit is not None:
         raise ConfigError(f"world: the robot's start {start[:2]} overlaps {hit}; move one of them")
 
@@ -422,7 +480,7 @@ def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, 
 
 def _end_event(world: World, pose: NDArray, t: float, name: str,
                config: SimConfig) -> SimEvent | None:
-    hit = robot_collides(world, pose[:2], world.robot.footprint_radius_m)
+    hit = footprint_collides(world, pose, world.robot)
     xy = [round(float(pose[0]), 3), round(float(pose[1]), 3)]
     if hit is not None:
         return SimEvent(t, "collision", {"with": hit, "pose": xy})
