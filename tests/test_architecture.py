@@ -6,7 +6,7 @@ import sys
 import lasercal
 
 CORE = ("camera", "laser_plane", "frames", "rig", "scene", "errors")
-EDGES = ("open3d", "matplotlib", "typer", "yaml")
+EDGES = ("open3d", "matplotlib", "typer", "yaml", "rosbags", "dask", "distributed")
 
 
 def test_core_does_not_import_edges():

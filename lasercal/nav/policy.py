@@ -4,7 +4,8 @@
 by Visually Recognizing Laser Patterns" (Table 1) on one frame. It has no plan beyond the frame;
 in clutter that makes the robot swing left and right in front of the same obstacle and clip
 obstacles that have left the 56 deg field of view. :func:`decide` composes it with a short-lived
-map (:mod:`lasercal.nav.memory`) and a detour it commits to (:mod:`lasercal.nav.detour`); Table 1
+map (:mod:`lasercal.nav.memory`), a detour it commits to (:mod:`lasercal.nav.detour`) and, for
+a long robot, a check of its corners' sweep when it turns (:mod:`lasercal.nav.sweep`); Table 1
 still decides *whether* to avoid, which side it prefers and when a gap is taken, and every
 decision keeps its reason and ``d_l, d_r, d_p, d_m``. :class:`PolicyConfig` holds the parts'
 configs and the fields they share; :class:`PolicyState` the parts' states.
@@ -56,6 +57,7 @@ from lasercal.nav.memory import (
     target_in_robot,
     update_memory,
 )
+from lasercal.nav.sweep import SweepConfig, sweep_guard
 from lasercal.nav.table1 import Decision, NavDecision, Table1Config, table1_decision
 from lasercal.sensing.localmap import FrameMap, Obstacle
 
@@ -102,6 +104,9 @@ class PolicyConfig:
     robot_width_m : float
         Robot width: a gap must be wider (Table 1), and the corridors of the detour and the
         footprint checks are as wide plus their margins.
+    robot_length_m : float or None
+        Robot length, for the sweep of its corners when it turns (:mod:`lasercal.nav.sweep`);
+        None: a round robot.
     d_s : float
         Stop this far short of the target (eq 22, Fig. 10).
     arrive_tolerance_m : float
@@ -119,9 +124,12 @@ class PolicyConfig:
         The committed detour and the footprint checks.
     blind : BlindConfig
         The handling of a missing stripe.
+    sweep : SweepConfig
+        The check of a turn's sweep (with ``robot_length_m``).
     """
 
     robot_width_m: float = 0.40
+    robot_length_m: float | None = None
     d_s: float = 0.3
     arrive_tolerance_m: float = 0.05
     cruise_wheel_speed_rad_s: float = 6.0
@@ -130,6 +138,7 @@ class PolicyConfig:
     memory: MemoryConfig = field(default_factory=MemoryConfig)
     detour: DetourConfig = field(default_factory=DetourConfig)
     blind: BlindConfig = field(default_factory=BlindConfig)
+    sweep: SweepConfig = field(default_factory=SweepConfig)
 
     def __post_init__(self) -> None:
         for name in ("robot_width_m", "cruise_wheel_speed_rad_s"):
@@ -137,6 +146,9 @@ class PolicyConfig:
                 raise ConfigError(f"PolicyConfig.{name}: expected > 0, got {getattr(self, name)}")
         if self.d_s < 0:
             raise ConfigError(f"PolicyConfig.d_s: expected >= 0, got {self.d_s}")
+        if self.robot_length_m is not None and not self.robot_length_m > 0:
+            raise ConfigError(f"PolicyConfig.robot_length_m: expected > 0 or None, got "
+                              f"{self.robot_length_m}")
 
 
 @dataclass(frozen=True)
@@ -159,6 +171,7 @@ class PolicyState:
     detour: DetourState = field(default_factory=DetourState)
     blind_frames: int = 0
     arrived: bool = False
+    sweep_turn: float = 0.0
 
 
 def decide(
@@ -225,7 +238,10 @@ def decide(
     decision, detour_state = _avoid(raw, state.detour, goal, pose, pts, memory, config)
     decision = side_guard(decision, pts[unseen], robot_width_m=config.robot_width_m,
                           config=config.detour)
-    return decision, replace(state, detour=detour_state, blind_frames=0)
+    decision, held = sweep_guard(decision, pts, state.sweep_turn,
+                                 robot_width_m=config.robot_width_m,
+                                 robot_length_m=config.robot_length_m, config=config.sweep)
+    return decision, replace(state, detour=detour_state, blind_frames=0, sweep_turn=held)
 
 
 def _avoid(raw: NavDecision, state: DetourState, goal: tuple[float, float] | None,

@@ -141,9 +141,10 @@ class SimConfig:
 def for_robot(config: SimConfig, robot: RobotSpec) -> SimConfig:
     """The configuration with the planners told the robot's size.
 
-    Table 1 steers by ``RobotSpec.width_m`` (``PolicyConfig.robot_width_m``), both DWAs keep
-    the footprint circle clear (``DWAConfig.robot_radius_m``). For the default robot these are
-    the configurations' defaults.
+    Table 1 steers by ``RobotSpec.width_m`` and checks its turns against ``RobotSpec.length_m``
+    (``PolicyConfig.robot_width_m``, ``robot_length_m``), both DWAs keep the footprint circle
+    clear (``DWAConfig.robot_radius_m``). For the default robot these are the configurations'
+    defaults.
 
     Parameters
     ----------
@@ -159,7 +160,8 @@ def for_robot(config: SimConfig, robot: RobotSpec) -> SimConfig:
     >>> for_robot(SimConfig(), RobotSpec(footprint_radius_m=0.333, width_m=0.43)).dwa.robot_radius_m
     0.333
     """
-    return replace(config, policy=replace(config.policy, robot_width_m=robot.width_m),
+    return replace(config, policy=replace(config.policy, robot_width_m=robot.width_m,
+                                          robot_length_m=robot.length_m),
                    dwa=replace(config.dwa, robot_radius_m=robot.footprint_radius_m))
 
 
