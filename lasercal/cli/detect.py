@@ -66,11 +66,12 @@ def detect(
     twin = twin_suffixes(twin_on, twin_off, twins=twins)
     with report_warnings(quiet=silent) as messages, \
             output_folder(out, command="detect", force=force) as tmp:
-        plan, items = frame_inputs(inputs, twin=twin, max_megapixels=max_megapixels,
-                                   select=FrameSelection(topic, start, stop, every))
-        frames = progress(items, total=None, label="detect", quiet=silent)
+        stream = frame_inputs(inputs, twin=twin, max_megapixels=max_megapixels,
+                              select=FrameSelection(topic, start, stop, every))
+        frames = progress(stream, total=None, label="detect", quiet=silent)
         run, written = write_detection(tmp, frames, preset=preset, orientation=orientation,
-                                       color=color, overlay_every=overlay_every, twins=plan)
+                                       color=color, overlay_every=overlay_every,
+                                       twins=stream.plan)
         refuse_no_frame(len(run.frames), run.n_skipped, run.first_error)
         files = [out / f.relative_to(tmp) for f in written]
     summary = run.summary() | {"out": str(out), "files": [str(f) for f in files],
@@ -78,7 +79,7 @@ def detect(
     if json_out:
         emit_json(summary)
     elif not quiet:
-        _table(summary, plan.describe())
+        _table(summary, stream.describe())
 
 
 def _table(summary: dict[str, Any], twins: str) -> None:

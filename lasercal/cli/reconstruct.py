@@ -9,8 +9,10 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from lasercal.cli._options import (
+    CameraInfoOption,
     ColorOption,
     CropOption,
+    DeviceOption,
     EveryOption,
     FrameSelection,
     ForceOption,
@@ -23,14 +25,18 @@ from lasercal.cli._options import (
     StopOption,
     StrictOption,
     TopicOption,
+    TwinModeOption,
     TwinOffOption,
     TwinOnOption,
     TwinsOption,
+    TwinTopicOption,
+    require_inputs,
 )
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
 
+    from lasercal.cli._options import FrameStream
     from lasercal.io.bag_out import FrameRecorder
     from lasercal.io.poses import Poses
     from lasercal.rig import Rig
@@ -39,8 +45,11 @@ __all__ = ["reconstruct"]
 
 
 def reconstruct(
-    inputs: Annotated[list[str], typer.Argument(
-        help="Laser images: files, folders, quoted globs ('run/*.png') or video files.")],
+    inputs: Annotated[list[str] | None, typer.Argument(
+        callback=require_inputs,
+        help="Laser images: files, folders, quoted globs ('run/*.png'), video files, or one "
+        "ROS bag or MCAP file (none with --device).")] = None,
+    *,
     calib: Annotated[Path, typer.Option(
         "--calib", exists=True, dir_okay=False, help="Rig file from lasercal calibrate.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("recon"),
@@ -54,6 +63,8 @@ def reconstruct(
         dir_okay=False, help="Also write a ROS 2 bag (FILE.mcap): per frame PointCloud2 and "
         "LaserScan, /tf poses, the occupancy grid at the end, /tf_static from the rig's mount "
         "(docs/ros.md).")] = None,
+    camera_info_topic: CameraInfoOption = None,
+    device: DeviceOption = None,
     preset: PresetOption = "default",
     orientation: OrientationOption = None,
     color: ColorOption = "auto",
@@ -63,6 +74,8 @@ def reconstruct(
     start: StartOption = 0,
     stop: StopOption = None,
     every: EveryOption = 1,
+    twin_topic: TwinTopicOption = None,
+    twin: TwinModeOption = None,
     twin_on: TwinOnOption = None,
     twin_off: TwinOffOption = None,
     twins: TwinsOption = True,
@@ -81,93 +94,73 @@ def reconstruct(
     """
     from lasercal.cli._common import emit_json, progress, report_warnings
     from lasercal.cli._options import (
+        check_bag_camera,
         check_strict,
         frame_inputs,
+        recorded_poses,
         refuse_no_frame,
         twin_suffixes,
     )
     from lasercal.io import rigfile
     from lasercal.io.outdir import output_folder
-    from lasercal.io.poses import read_poses
     from lasercal.sensing.reconstruct import ReconstructConfig, write_reconstruction
     from lasercal.sensing.reconstruct import reconstruct as run
 
-    from lasercal.errors import ConfigError
-
     silent = quiet or json_out
-    twin = twin_suffixes(twin_on, twin_off, twins=twins)
+    names = twin_suffixes(twin_on, twin_off, twins=twins)
     config = ReconstructConfig(preset=preset, orientation=orientation, color=color,
                                crop_to_plane=crop)
     rig = rigfile.load_laser_rig(calib)
-    if odom_topic is not None and poses is not None:
-        raise ConfigError("--poses and --odom-topic: give one source of poses")
-    pose_table = (_bag_poses(inputs, odom_topic, FrameSelection(topic, start, stop, every))
-                  if odom_topic is not None else None if poses is None else read_poses(poses))
-    select = FrameSelection(topic, start, stop, every)
+    inputs = list(inputs or [])
+    select = FrameSelection(topic, start, stop, every, twin_topic, twin)
+    pose_table, _ = recorded_poses(inputs, poses, odom_topic, select)
     with report_warnings(quiet=silent) as messages, \
-            output_folder(out, command="reconstruct", force=force) as tmp, \
-            _bag_recorder(bag_out, rig, inputs, select, pose_table) as record:
-        plan, items = frame_inputs(inputs, twin=twin, max_megapixels=max_megapixels,
-                                   select=select)
-        frames = progress(items, total=None, label="reconstruct", quiet=silent)
-        rec = run(frames, rig, poses=pose_table, config=config, out_dir=tmp, on_frame=record)
-        if record is not None:
-            record.writer.write_grid(record.last_stamp, rec.occupancy)
-        refuse_no_frame(rec.n_frames, rec.n_skipped, rec.first_error)
-        files = [out / f.relative_to(tmp) for f in write_reconstruction(tmp, rec)]
-    summary = rec.summary() | {"twins": plan.twin_summary(), "out": str(out),
+            output_folder(out, command="reconstruct", force=force) as tmp:
+        stream = frame_inputs(inputs, twin=names, max_megapixels=max_megapixels,
+                              select=select, device=device)
+        camera_info = check_bag_camera(stream, camera_info_topic, rig.camera)
+        with _bag_recorder(bag_out, rig, stream, pose_table) as record, \
+                stream.stop_on_interrupt():
+            frames = progress(stream, total=None, label="reconstruct", quiet=silent)
+            rec = run(frames, rig, poses=pose_table, config=config, out_dir=tmp,
+                      on_frame=record)
+            if record is not None:
+                record.writer.write_grid(record.last_stamp, rec.occupancy)
+            refuse_no_frame(rec.n_frames, rec.n_skipped, rec.first_error)
+            files = [out / f.relative_to(tmp) for f in write_reconstruction(tmp, rec)]
+    summary = rec.summary() | {"twins": stream.twin_summary(), "out": str(out),
                                "files": [str(f) for f in files], "warnings": messages}
+    summary |= {"camera_info": camera_info, "live": stream.live_summary()}
     if json_out:
         emit_json(summary)
     elif not quiet:
-        _table(summary, plan.describe())
+        _table(summary, stream.describe())
     check_strict(strict, rec.n_skipped, rec.n_frames)
 
 
 @contextmanager
-def _bag_recorder(path: Path | None, rig: Rig, inputs: list[str], select: FrameSelection,
+def _bag_recorder(path: Path | None, rig: Rig, stream: FrameStream,
                   poses: Poses | None) -> Iterator[FrameRecorder | None]:
-    """The ``--bag-out`` writer, its frames stamped by the bag's times or the pose file's."""
+    """The ``--bag-out`` writer, its frames stamped by the source's times or the pose file's."""
     if path is None:
         yield None
         return
-    from lasercal.cli._options import bag_input
-    from lasercal.io.bag_in import bag_topics, choose_image_topic, frame_stamps
     from lasercal.io.bag_out import BagLayout, BagWriter, FrameRecorder
 
     import numpy as np
 
-    bag = bag_input(inputs)
     # a pose file's times stamp the frames when its rows are the frames 0, 1, 2, ...
     ordered = poses is not None and np.array_equal(poses.frame, np.arange(len(poses.frame)))
     stamps = poses.t if ordered and poses is not None else None
-    if bag is not None:
-        topic = choose_image_topic(bag_topics(bag), select.topic, bag=bag)
-        stamps = frame_stamps(bag, topic, start=select.start, stop=select.stop,
-                              every=select.every)
+
+    def clock(index: int) -> float | None:  # the hook runs on the frame the stream gave last
+        t = stream.stamp_s
+        return float(t) if t is not None and np.isfinite(t) else None
+
     layout = BagLayout(world_frame="odom") if poses is not None else None
     with BagWriter(path, mount=rig.mount, layout=layout) as writer:
-        yield FrameRecorder(writer, stamps=None if stamps is None else list(stamps))
-
-
-def _bag_poses(inputs: list[str], odom_topic: str, select: FrameSelection) -> Poses:
-    """The poses of a bag's frames from its odometry topic, at the frame times."""
-    from lasercal.cli._options import bag_input
-    from lasercal.errors import ConfigError
-    from lasercal.io.bag_in import (
-        bag_topics,
-        choose_image_topic,
-        frame_stamps,
-        poses_at,
-        read_odometry,
-    )
-
-    bag = bag_input(inputs)
-    if bag is None:
-        raise ConfigError(f"--odom-topic {odom_topic}: the input is not a ROS bag or MCAP file")
-    topic = choose_image_topic(bag_topics(bag), select.topic, bag=bag)
-    stamps = frame_stamps(bag, topic, start=select.start, stop=select.stop, every=select.every)
-    return poses_at(stamps, read_odometry(bag, odom_topic), source=f"{bag} {odom_topic}")
+        yield FrameRecorder(writer, stamps=None if stamps is None else list(stamps),
+                            clock=clock)
 
 
 def _table(summary: dict[str, Any], twins: str) -> None:
@@ -187,6 +180,21 @@ def _table(summary: dict[str, Any], twins: str) -> None:
                  ("poses", "from file" if summary["poses"] else "identity (none given)"),
                  ("laser-off twins", twins),
                  ("laser colour", color_text(summary["laser_color"])),
+                 *_live_rows(summary),
                  ("output", summary["out"])):
         t.add_row(k, str(v))
     console.print(t)
+
+
+def _live_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
+    """Rows for a checked camera_info and a live source, when there are."""
+    rows = []
+    ci = summary.get("camera_info")
+    if ci is not None:
+        rows.append((f"camera_info {ci['topic']}", f"agrees (within {ci['max_diff_px']:.2f} px)"))
+    live = summary.get("live")
+    if live is not None:
+        rows.append(("frames dropped (live, behind)", str(live["frames_dropped"])))
+        if live["interrupted"]:
+            rows.append(("ended by", "Ctrl-C"))
+    return rows

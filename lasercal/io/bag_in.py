@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections import deque
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -56,24 +57,34 @@ if TYPE_CHECKING:
 __all__ = [
     "BAG_SUFFIXES",
     "IMAGE_MSGTYPES",
+    "TWIST_MSGTYPES",
     "BagFrame",
     "TopicInfo",
+    "Twists",
     "bag_topics",
     "check_camera_info",
+    "choose_camera_info_topic",
     "choose_image_topic",
+    "choose_twist_topic",
+    "frame_period",
     "frame_stamps",
     "is_bag",
     "iter_bag_frames",
     "pair_alternate",
+    "pair_by_stamp",
     "poses_at",
     "read_camera_info",
     "read_odometry",
+    "read_twists",
+    "twist_at",
 ]
 
 #: File name endings read as bags (lower case); a folder with ``metadata.yaml`` is a ROS 2 bag.
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 #: Message types read as camera frames.
 IMAGE_MSGTYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+#: Message types read as velocity commands (``cmd_vel``).
+TWIST_MSGTYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
 _ODOMETRY = "nav_msgs/msg/Odometry"
 _CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 _RAW_CHANNELS = {"rgb8": 3, "bgr8": 3, "mono8": 1}
@@ -366,7 +377,7 @@ def _frame_stamp(reader: AnyReader, path: Path, i: int, conn: Connection, t_ns: 
 
 def iter_bag_frames(path: str | os.PathLike[str], topic: str, *, limits: ImageLimits | None = None,
                     start: int = 0, stop: int | None = None, every: int = 1,
-                    on_error: Literal["warn", "raise"] = "warn") -> Iterator[BagFrame]:
+                    on_error: Literal["warn", "raise", "keep"] = "warn") -> Iterator[BagFrame]:
     """Yield the frames of an image topic lazily, decoded to RGB, with their times.
 
     The bag and the topic are checked when this is called; the frames are read and decoded one
@@ -387,9 +398,11 @@ def iter_bag_frames(path: str | os.PathLike[str], topic: str, *, limits: ImageLi
     start, stop, every : int
         Read frames ``start, start + every, ...`` before ``stop`` (message indices on the topic,
         0-based; ``stop`` None: to the end).
-    on_error : {"warn", "raise"}
+    on_error : {"warn", "raise", "keep"}
         A frame that cannot be decoded: ``"warn"`` issues a :class:`LasercalWarning` and yields
-        it with ``image=None`` and ``error`` set; ``"raise"`` raises :class:`InputImageError`.
+        it with ``image=None`` and ``error`` set; ``"keep"`` yields it so without a warning
+        (laser-off twins, whose loss :func:`pair_by_stamp` reports); ``"raise"`` raises
+        :class:`InputImageError`.
 
     Returns
     -------
@@ -405,8 +418,8 @@ def iter_bag_frames(path: str | os.PathLike[str], topic: str, *, limits: ImageLi
         On a bad selection or ``on_error``.
     """
     _check_selection(start, stop, every)
-    if on_error not in ("warn", "raise"):
-        raise ConfigError(f"on_error: expected 'warn' or 'raise', got {on_error!r}")
+    if on_error not in ("warn", "raise", "keep"):
+        raise ConfigError(f"on_error: expected 'warn', 'raise' or 'keep', got {on_error!r}")
     path = Path(path)
     with _open_bag(path) as reader:  # refuse a bad bag or topic now, not at the first frame
         _connections(reader, path, topic, IMAGE_MSGTYPES)
@@ -427,7 +440,8 @@ def _frames(path: Path, topic: str, limits: ImageLimits, start: int, stop: int |
             except InputImageError as err:
                 if on_error == "raise":
                     raise
-                warnings.warn(f"{err}; skipped", LasercalWarning, stacklevel=2)
+                if on_error == "warn":
+                    warnings.warn(f"{err}; skipped", LasercalWarning, stacklevel=2)
                 yield BagFrame(name, i, stamp, t_ns * 1e-9, None, str(err))
                 continue
             yield BagFrame(name, i, stamp, t_ns * 1e-9, image)
@@ -607,6 +621,164 @@ def _refuse_uncovered(s: NDArray[np.float64], t: NDArray[np.float64], tol: float
             f"at {s[i]:.3f} s); select the frames the odometry covers (--start/--stop)")
 
 
+@dataclass(frozen=True, eq=False)
+class Twists:
+    """Velocity commands recorded on a ``cmd_vel`` topic, in time order.
+
+    Attributes
+    ----------
+    t : (N,) float array
+        Seconds: a ``TwistStamped``'s header stamp, else (``Twist`` has no header, or a zero
+        stamp) the time the message was logged.
+    v : (N,) float array
+        Forward speed, m/s (``linear.x``), robot frame.
+    omega : (N,) float array
+        Turn rate, rad/s, counter-clockwise positive (``angular.z``).
+    """
+
+    t: NDArray[np.float64]
+    v: NDArray[np.float64]
+    omega: NDArray[np.float64]
+
+
+def choose_twist_topic(topics: Sequence[TopicInfo], requested: str | None, *,
+                       bag: str | os.PathLike[str] = "bag") -> str | None:
+    """Pick the recorded velocity commands: the topic requested, else the bag's only one.
+
+    Parameters
+    ----------
+    topics : sequence of TopicInfo
+        From :func:`bag_topics`.
+    requested : str or None
+        The topic asked for (``--cmd-vel-topic``); None: choose.
+    bag : path-like
+        The bag, for messages.
+
+    Returns
+    -------
+    str or None
+        The topic; None when none was requested and the bag has no ``Twist`` or
+        ``TwistStamped`` topic, or several and none is called ``/cmd_vel`` (a warning lists
+        them: a guess among several could compare against the wrong controller).
+
+    Raises
+    ------
+    InputImageError
+        When the requested topic is absent or of another type (listing the Twist topics).
+
+    Examples
+    --------
+    >>> choose_twist_topic([TopicInfo("/cmd_vel", "geometry_msgs/msg/Twist", 9)], None)
+    '/cmd_vel'
+    """
+    twists = [t for t in topics if t.msgtype in TWIST_MSGTYPES]
+    if requested is not None:
+        hit = [t for t in topics if t.name == requested]
+        if not hit or hit[0].msgtype not in TWIST_MSGTYPES:
+            found = "no such topic" if not hit else f"it is {hit[0].msgtype}"
+            raise InputImageError(f"{bag}: topic {requested}: {found}, expected "
+                                  f"geometry_msgs/Twist or TwistStamped; its Twist topics: "
+                                  f"{_listing(twists)}")
+        return requested
+    if len(twists) == 1:
+        return twists[0].name
+    named = [t.name for t in twists if t.name == "/cmd_vel"]
+    if named:
+        return named[0]
+    if twists:
+        warnings.warn(f"{bag}: several Twist topics ({_listing(twists)}); the commands are not "
+                      "compared (choose one with --cmd-vel-topic)", LasercalWarning,
+                      stacklevel=2)
+    return None
+
+
+def read_twists(path: str | os.PathLike[str], topic: str) -> Twists:
+    """Read a ``geometry_msgs/Twist`` or ``TwistStamped`` topic (a robot's ``cmd_vel``).
+
+    Parameters
+    ----------
+    path : path-like
+        The bag.
+    topic : str
+        The topic.
+
+    Returns
+    -------
+    Twists
+        Sorted by time (stable: messages logged with one time keep their order).
+
+    Raises
+    ------
+    InputImageError
+        When the bag is unreadable, has no such topic or it is of another type.
+    PoseFileError
+        When the topic has no message or a value that is not finite.
+    """
+    path = Path(path)
+    with _open_bag(path) as reader:
+        stream = _messages(reader, path, _connections(reader, path, topic, TWIST_MSGTYPES),
+                           topic)
+        rows = []
+        for _, t_ns, m in stream:
+            stamped = hasattr(m, "twist")
+            tw = m.twist if stamped else m
+            # a log time is converted as a stamp is, so equal times compare equal
+            t = _stamp_s(m.header, t_ns) if stamped else t_ns // 10**9 + t_ns % 10**9 * 1e-9
+            rows.append((t, float(tw.linear.x), float(tw.angular.z)))
+    if not rows:
+        raise PoseFileError(f"{path}: topic {topic} has no Twist message")
+    a = np.array(rows, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise PoseFileError(f"{path}: topic {topic} has a command that is not finite")
+    a = a[np.argsort(a[:, 0], kind="stable")]
+    return Twists(t=a[:, 0], v=a[:, 1], omega=a[:, 2])
+
+
+def twist_at(stamps: ArrayLike, twists: Twists, *,
+             max_age_s: float = 0.5) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The recorded command in force at each frame time: the latest one, if recent enough.
+
+    A velocity command holds until the next arrives, so a frame's command is the last message
+    at or before its time; one older than ``max_age_s`` no longer drives the robot (a base
+    controller stops without fresh commands: ROS 2's ``diff_drive_controller`` after 0.5 s by
+    default), and a frame before the first command has none.
+
+    Parameters
+    ----------
+    stamps : (N,) float array
+        Frame times, seconds.
+    twists : Twists
+        From :func:`read_twists`.
+    max_age_s : float
+        Oldest command still in force, seconds.
+
+    Returns
+    -------
+    v, omega : (N,) float arrays
+        m/s and rad/s; NaN where no command was in force.
+
+    Raises
+    ------
+    ConfigError
+        When ``stamps`` is not 1-D and finite or ``max_age_s`` is negative.
+
+    Examples
+    --------
+    >>> tw = Twists(t=np.array([0.0, 1.0]), v=np.array([0.1, 0.2]), omega=np.zeros(2))
+    >>> v, _ = twist_at([-0.1, 0.5, 1.2, 2.0], tw)
+    >>> v.tolist()
+    [nan, 0.1, 0.2, nan]
+    """
+    s = np.asarray(stamps, dtype=np.float64)
+    if s.ndim != 1 or not np.all(np.isfinite(s)):
+        raise ConfigError(f"stamps: expected a 1-D array of finite times, got shape {s.shape}")
+    if not max_age_s >= 0:
+        raise ConfigError(f"max_age_s: expected >= 0, got {max_age_s}")
+    j = np.searchsorted(twists.t, s, side="right") - 1
+    ok = (j >= 0) & (s - twists.t[np.clip(j, 0, None)] <= max_age_s)
+    jj = np.clip(j, 0, None)
+    return (np.where(ok, twists.v[jj], np.nan), np.where(ok, twists.omega[jj], np.nan))
+
 def read_camera_info(path: str | os.PathLike[str], topic: str) -> Camera:
     """The camera described by the first ``sensor_msgs/CameraInfo`` message of a topic.
 
@@ -657,8 +829,60 @@ def read_camera_info(path: str | os.PathLike[str], topic: str) -> Camera:
         raise InputImageError(f"{where}: {err}") from None
 
 
+def choose_camera_info_topic(topics: Sequence[TopicInfo], requested: str | None,
+                             image_topic: str, *,
+                             bag: str | os.PathLike[str] = "bag") -> str | None:
+    """Pick the camera_info to check the rig against: the one requested, else the image's.
+
+    ROS drivers publish ``camera_info`` beside the image (``/cam/image_raw`` and
+    ``/cam/camera_info``); an image_transport topic (``/cam/image_raw/compressed``) has it one
+    level up. Without a request, the bag's ``CameraInfo`` topics in those namespaces are the
+    candidates, and exactly one is taken; none, or several, give None (nothing checked).
+
+    Parameters
+    ----------
+    topics : sequence of TopicInfo
+        From :func:`bag_topics`.
+    requested : str or None
+        The topic asked for (``--camera-info-topic``).
+    image_topic : str
+        The frames' topic.
+    bag : path-like
+        The bag, for messages.
+
+    Returns
+    -------
+    str or None
+
+    Raises
+    ------
+    InputImageError
+        When the requested topic is absent or not a ``sensor_msgs/CameraInfo`` topic.
+
+    Examples
+    --------
+    >>> ts = [TopicInfo("/cam/camera_info", "sensor_msgs/msg/CameraInfo", 1),
+    ...       TopicInfo("/other/camera_info", "sensor_msgs/msg/CameraInfo", 1)]
+    >>> choose_camera_info_topic(ts, None, "/cam/image_raw/compressed")
+    '/cam/camera_info'
+    """
+    infos = [t for t in topics if t.msgtype == _CAMERA_INFO]
+    if requested is not None:
+        hit = [t for t in topics if t.name == requested]
+        if not hit or hit[0].msgtype != _CAMERA_INFO:
+            found = "no such topic" if not hit else f"it is {hit[0].msgtype}"
+            raise InputImageError(f"{bag}: topic {requested}: {found}, expected "
+                                  f"sensor_msgs/CameraInfo; its CameraInfo topics: "
+                                  f"{_listing(infos)}")
+        return requested
+    ns = image_topic.rsplit("/", 1)[0]
+    near = {ns, ns.rsplit("/", 1)[0]}
+    beside = [t.name for t in infos if t.name.rsplit("/", 1)[0] in near]
+    return beside[0] if len(beside) == 1 else None
+
+
 def check_camera_info(info: Camera, rig: Camera, *, tol_px: float = 0.5,
-                      source: str = "camera_info") -> None:
+                      source: str = "camera_info") -> float:
     """Refuse a recorded camera_info that disagrees with the rig's camera.
 
     The two must have the same image size and lens model, and map every ray to pixels at most
@@ -676,6 +900,11 @@ def check_camera_info(info: Camera, rig: Camera, *, tol_px: float = 0.5,
         Largest pixel disagreement accepted.
     source : str
         What ``info`` came from, for the message.
+
+    Returns
+    -------
+    float
+        The largest pixel disagreement found (at most ``tol_px``).
 
     Raises
     ------
@@ -700,6 +929,7 @@ def check_camera_info(info: Camera, rig: Camera, *, tol_px: float = 0.5,
             f"u={uv[k, 0]:.0f}, v={uv[k, 1]:.0f}; tolerance {tol_px:g} px): fx, fy, cx, cy "
             f"{_intrinsics(info)} vs the rig's {_intrinsics(rig)}, dist "
             f"{np.round(info.dist, 4).tolist()} vs {np.round(rig.dist, 4).tolist()}")
+    return float(miss[k])
 
 
 def _intrinsics(cam: Camera) -> str:
@@ -769,3 +999,90 @@ def pair_alternate(frames: Iterable[BagFrame], *, min_ratio: float = 1.5) -> Ite
             second_on = g_second > g_first
         on, off = (second, first) if second_on else (first, second)
         yield BagFrame(on.name, on.index, on.stamp_s, on.log_time_s, on.image, off=off.image)
+
+def frame_period(stamps: ArrayLike) -> float | None:
+    """The frame period of a stream: the median interval between its frame times.
+
+    Parameters
+    ----------
+    stamps : (N,) float array
+        Seconds, in order.
+
+    Returns
+    -------
+    float or None
+        Seconds; None with fewer than two frames or no positive interval.
+
+    Examples
+    --------
+    >>> frame_period([0.0, 0.1, 0.2, 0.5])
+    0.1
+    """
+    d = np.diff(np.asarray(stamps, dtype=np.float64))
+    d = d[d > 0]
+    return round(float(np.median(d)), 9) if d.size else None
+
+
+def pair_by_stamp(frames: Iterable[BagFrame], twins: Iterable[BagFrame], *,
+                  max_offset_s: float, source: str = "twin topic") -> Iterator[BagFrame]:
+    """Pair each frame with the laser-off twin nearest in time, within ``max_offset_s``.
+
+    Both streams are read once, in time order, holding only the twins within reach of the
+    current frame. A frame with no twin within ``max_offset_s`` (none recorded near it, or it
+    failed to decode) is yielded without one, and when the frames are exhausted one
+    :class:`LasercalWarning` names them: it is used unsubtracted, as a frame of a file
+    sequence without its twin is.
+
+    Parameters
+    ----------
+    frames : iterable of BagFrame
+        The laser-on frames, by increasing ``stamp_s``.
+    twins : iterable of BagFrame
+        The laser-off frames, by increasing ``stamp_s`` (error frames are never a twin).
+    max_offset_s : float
+        Largest time between a frame and its twin, seconds (half a frame period, say).
+    source : str
+        The twins' topic, for the warning.
+
+    Yields
+    ------
+    BagFrame
+        Each frame, with ``off`` set when paired.
+
+    Raises
+    ------
+    ConfigError
+        When ``max_offset_s`` is negative or not a number.
+    """
+    if not max_offset_s >= 0:
+        raise ConfigError(f"max_offset_s: expected >= 0, got {max_offset_s}")
+    return _paired_by_stamp(frames, iter(twins), max_offset_s, source)
+
+
+def _paired_by_stamp(frames: Iterable[BagFrame], twins: Iterator[BagFrame], tol: float,
+                     source: str) -> Iterator[BagFrame]:
+    window: deque[BagFrame] = deque()   # twins from stamp - tol on, and one beyond stamp + tol
+    ahead: BagFrame | None = None
+    unpaired: list[str] = []
+    for f in frames:
+        while ahead is None or ahead.stamp_s <= f.stamp_s + tol:
+            if ahead is not None:
+                window.append(ahead)
+            ahead = next(twins, None)
+            if ahead is None:
+                break
+        while window and window[0].stamp_s < f.stamp_s - tol:
+            window.popleft()
+        near = [w for w in window if w.image is not None and abs(w.stamp_s - f.stamp_s) <= tol]
+        if f.image is not None and not near:
+            unpaired.append(f.name)
+        if f.image is None or not near:
+            yield f
+            continue
+        twin = min(near, key=lambda w: abs(w.stamp_s - f.stamp_s))
+        yield BagFrame(f.name, f.index, f.stamp_s, f.log_time_s, f.image, off=twin.image)
+    if unpaired:
+        shown = ", ".join(unpaired[:5]) + (f" and {len(unpaired) - 5} more"
+                                            if len(unpaired) > 5 else "")
+        warnings.warn(f"{len(unpaired)} frame(s) have no laser-off twin on {source} within "
+                      f"{tol:g} s: {shown}; used unsubtracted", LasercalWarning, stacklevel=2)

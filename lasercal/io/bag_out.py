@@ -19,7 +19,7 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from types import TracebackType
@@ -42,14 +42,18 @@ from rosbags.typesys.stores import ros2_humble as ros
 from scipy.spatial.transform import Rotation
 
 from lasercal.errors import ConfigError
-from lasercal.frames import Mount
+from lasercal.frames import Mount, T_world_robot
+from lasercal.nav.kinematics import DriveSpec, body_velocity
 from lasercal.sensing.localmap import FrameMap, LocalMapConfig
-from lasercal.sensing.occupancy import OccupancyGrid
+from lasercal.sensing.occupancy import OccupancyAccumulator, OccupancyConfig, OccupancyGrid
 
 if TYPE_CHECKING:
+    from lasercal.nav.control import WheelCommand
+    from lasercal.nav.table1 import NavDecision
     from lasercal.sensing.pipeline import FrameResult
 
-__all__ = ["BagLayout", "BagWriter", "FrameRecorder", "LaserScanData", "scan_from_frame_map"]
+__all__ = ["BagLayout", "BagWriter", "FrameRecorder", "LaserScanData", "NavRecorder",
+           "scan_from_frame_map"]
 
 _POINT_FIELDS = ("x", "y", "z", "sigma_z", "u", "v")
 _FLOAT32 = 7  # sensor_msgs/PointField.FLOAT32
@@ -484,16 +488,23 @@ class FrameRecorder:
         it, or all without it, are stamped ``index / rate_hz``.
     rate_hz : float
         The frame rate assumed where no stamp is known.
+    clock : callable, optional
+        ``clock(index)``: the frame's time as its source recorded it (a bag's stamp, a
+        camera's arrival time), or None when it has none; asked first.
     """
 
     def __init__(self, writer: BagWriter, *, stamps: Sequence[float] | None = None,
-                 rate_hz: float = 30.0) -> None:
-        self.writer, self.rate_hz = writer, rate_hz
+                 rate_hz: float = 30.0,
+                 clock: Callable[[int], float | None] | None = None) -> None:
+        self.writer, self.rate_hz, self._clock = writer, rate_hz, clock
         self.stamps = [] if stamps is None else [float(t) for t in stamps]
         self.last_stamp = 0.0
 
     def stamp(self, index: int) -> float:
         """The time of frame ``index``, seconds."""
+        t = None if self._clock is None else self._clock(index)
+        if t is not None:
+            return t
         return self.stamps[index] if index < len(self.stamps) else index / self.rate_hz
 
     def __call__(self, index: int, item: object, result: FrameResult,
@@ -506,3 +517,67 @@ class FrameRecorder:
         self.writer.write_scan(t, scan_from_frame_map(result.frame_map))
         if pose is not None:
             self.writer.write_pose(t, *pose)
+
+
+class NavRecorder:
+    """``on_frame`` for :func:`lasercal.nav.replay.replay_sequence`: each frame into a bag.
+
+    Per frame, stamped with its time: what :class:`FrameRecorder` writes (points, scan, the
+    robot's pose on ``/tf``), the policy's command as a ``geometry_msgs/Twist`` and its decision
+    as JSON in a ``std_msgs/String``; the frames' scans are fused into an occupancy grid, which
+    :meth:`finish` writes at the last frame's time.
+
+    Parameters
+    ----------
+    writer : BagWriter
+        Open.
+    clock : callable
+        ``clock(index)``: the time of replayed frame ``index``, seconds.
+    drive : DriveSpec, optional
+        The kinematics that turn wheel speeds into the Twist's ``v`` and ``omega``.
+    mount : Mount, optional
+        The rig's mount: the scan rays start at the camera's floor position.
+    occupancy : OccupancyConfig, optional
+        The grid's resolution and margins.
+    """
+
+    def __init__(self, writer: BagWriter, *, clock: Callable[[int], float],
+                 drive: DriveSpec | None = None, mount: Mount | None = None,
+                 occupancy: OccupancyConfig | None = None) -> None:
+        self.writer, self._clock = writer, clock
+        self.drive = DriveSpec() if drive is None else drive
+        m = Mount() if mount is None else mount
+        self._mount_xy = np.array([m.x_m, m.y_m])
+        self._grid = OccupancyAccumulator(occupancy)
+        self.last_stamp = 0.0
+
+    def __call__(self, index: int, item: Any, result: FrameResult, command: WheelCommand,
+                 decision: NavDecision, pose: tuple[float, float, float]) -> None:
+        """Write one frame (the ``on_frame`` signature of ``replay_sequence``)."""
+        t = self.last_stamp = self._clock(index)
+        tri, fm = result.tri, result.frame_map
+        self.writer.write_points(t, tri.p_cam[tri.valid], tri.sigma_z[tri.valid],
+                                 tri.uv[tri.valid])
+        self.writer.write_scan(t, scan_from_frame_map(fm))
+        self.writer.write_pose(t, *pose)
+        v, omega = body_velocity(command.omega_l, command.omega_r, drive=self.drive)
+        self.writer.write_twist(t, float(v), float(omega))
+        self.writer.write_decision(t, {"frame": index, "name": str(getattr(item, "name", "")),
+                                       **decision.as_dict(), "omega_l": command.omega_l,
+                                       "omega_r": command.omega_r})
+        self._add_scan(fm, pose)
+
+    def _add_scan(self, fm: FrameMap, pose: tuple[float, float, float]) -> None:
+        """The scan's rays into the grid, world frame (as ``reconstruct`` fuses them)."""
+        T = T_world_robot(*pose)
+        hit = fm.scan_hit
+        r, b = fm.scan_range_m[hit], fm.scan_bearing_rad[hit]
+        ends = np.column_stack([r * np.cos(b), r * np.sin(b)]) @ T[:2, :2].T + T[:2, 3]
+        origin = T[:2, :2] @ self._mount_xy + T[:2, 3]
+        self._grid.add(np.broadcast_to(origin, ends.shape), ends, ~fm.scan_floor[hit])
+
+    def finish(self) -> OccupancyGrid:
+        """Write the fused grid at the last frame's time; return it."""
+        grid = self._grid.grid()
+        self.writer.write_grid(self.last_stamp, grid)
+        return grid

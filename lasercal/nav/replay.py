@@ -2,9 +2,12 @@
 
 Each frame goes image -> :class:`lasercal.sensing.pipeline.FramePipeline` (stripe, laser-off twin
 subtracted where one is given; triangulation; local map: the path ``lasercal reconstruct`` takes)
--> target -> policy -> control; the commands are dead-reckoned into a trajectory, since a
-recording has no ground truth. With ``out_dir`` (:class:`ReplayWriter`) the per-frame files are
-streamed as frames finish and memory does not grow with the number of frames.
+-> target -> policy -> control. The robot's pose, which places the obstacle and target memory
+in the world, is the recorded one when poses are given (a pose file, a bag's odometry), else the
+policy's own commands dead-reckoned. With ``out_dir`` (:class:`ReplayWriter`) the per-frame
+files are streamed as frames finish and memory does not grow with the number of frames.
+:class:`CommandComparer` compares the policy's commands with the ones the robot was recorded
+receiving (a bag's ``cmd_vel``).
 """
 
 from __future__ import annotations
@@ -21,12 +24,13 @@ from typing import TYPE_CHECKING, Any, NamedTuple, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import ConfigError, LasercalError
+from lasercal.errors import ConfigError, LasercalError, PoseFileError
 from lasercal.frames import robot_to_world_xy
 from lasercal.io.atomic import atomic_path
 from lasercal.io.pointcloud import PointsPlyWriter, VoxelMap
+from lasercal.io.poses import Poses
 from lasercal.nav.control import ControlConfig, WheelCommand
-from lasercal.nav.kinematics import DriveSpec, integrate_pose
+from lasercal.nav.kinematics import DriveSpec, body_velocity, integrate_pose
 from lasercal.nav.policy import NavDecision, PolicyConfig, PolicyState, decide, wheel_command
 from lasercal.nav.target import TargetConfig, detect_target
 from lasercal.rig import Rig
@@ -38,7 +42,8 @@ if TYPE_CHECKING:
     from lasercal.sensing.reconstruct import FrameInput
     from lasercal.sensing.triangulate import Triangulated
 
-__all__ = ["ReplayFrame", "ReplayResult", "ReplayWriter", "commands_csv", "replay_sequence"]
+__all__ = ["CommandComparer", "CommandComparison", "ReplayFrame", "ReplayResult", "ReplayWriter",
+           "commands_csv", "replay_sequence"]
 
 _OBSTACLE_CELL_M = 0.02   # the obstacle points of the plot: one mean per cell of the grid's size
 _COMMANDS_HEAD = ("frame,name,t,decision,omega_l,omega_r,n_stripe,n_obstacles,d_l_bar,d_r_bar,"
@@ -91,7 +96,7 @@ class _Kept(NamedTuple):
 
 @dataclass(frozen=True, eq=False)
 class ReplayResult:
-    """A replayed sequence: counts, the dead-reckoned path, and (in memory) per-frame records.
+    """A replayed sequence: counts, the robot's path, and (in memory) per-frame records.
 
     Parameters
     ----------
@@ -100,16 +105,18 @@ class ReplayResult:
     decision_counts : dict of str to int
         Frames per decision kind.
     final_pose : (3,) float array
-        Dead-reckoned ``(x, y, theta)`` after the last command, frame W.
+        Dead-reckoned ``(x, y, theta)`` after the last command; with recorded poses, the last
+        frame's pose; frame W.
     path : (K, 3) float array
-        The start pose (the origin), then the pose after each command
-        (:class:`lasercal.sensing.reconstruct.PoseTrail`: all of them up to 4095 frames, evenly
-        thinned beyond), frame W.
+        The start pose (the origin), then the pose after each command; with recorded poses,
+        the pose of each frame (:class:`lasercal.sensing.reconstruct.PoseTrail`: all of them up
+        to 4095 frames, evenly thinned beyond), frame W.
     path_decisions : tuple of str
-        The decision kind behind each pose of ``path`` after the first.
+        The decision kind behind each pose of ``path`` after the origin (recorded poses: behind
+        each pose).
     obstacle_map : (M, 2) float array
-        Obstacle points of every frame placed with the dead-reckoned pose, one mean point per
-        2 cm cell (memory grows with the ground the path covers, not with the frames), frame W.
+        Obstacle points of every frame placed with the frame's pose, one mean point per 2 cm
+        cell (memory grows with the ground the path covers, not with the frames), frame W.
     skipped : tuple of (name, reason)
         Unreadable frames.
     laser_color : ColorChoice or None
@@ -118,6 +125,8 @@ class ReplayResult:
         The folder the per-frame files were streamed into (:class:`ReplayWriter`); None: the
         records are held here (:attr:`frames`, :attr:`poses`, :attr:`points_world`,
         :attr:`p_cam`, ...).
+    poses_recorded : bool
+        Whether the poses were recorded ones (``poses`` given) rather than dead-reckoned.
     """
 
     n_frames: int
@@ -129,6 +138,7 @@ class ReplayResult:
     skipped: tuple[tuple[str, str], ...]
     laser_color: ColorChoice | None = None
     out_dir: Path | None = None
+    poses_recorded: bool = False
     _kept: _Kept | None = field(default=None, repr=False)
 
     @property
@@ -138,12 +148,15 @@ class ReplayResult:
 
     @property
     def poses(self) -> NDArray[np.float64]:
-        """(N + 1, 3) dead-reckoned ``(x, y, theta)``, the origin first, frame W (in memory)."""
+        """(N + 1, 3) dead-reckoned ``(x, y, theta)``, the origin first, frame W (in memory).
+
+        With recorded poses, (N, 3): the pose of each frame.
+        """
         return self._held().poses
 
     @property
     def points_world(self) -> NDArray[np.float64]:
-        """(M, 2) every frame's obstacle points, dead-reckoned, frame W (in memory)."""
+        """(M, 2) every frame's obstacle points, placed with its pose, frame W (in memory)."""
         return self._held().points_world
 
     @property
@@ -185,6 +198,10 @@ class ReplayWriter:
     ----------
     out_dir : path-like
         Created if missing.
+    poses_recorded : bool
+        The poses are recorded ones: ``trajectory.csv`` has a row per frame (step = frame) and
+        no origin row, and ``commands.csv``'s ``x, y, theta`` are the frame's pose. Otherwise
+        (dead reckoning) the origin is step 0 and each frame adds the pose after its command.
 
     Raises
     ------
@@ -192,8 +209,9 @@ class ReplayWriter:
         If the folder cannot be created or written.
     """
 
-    def __init__(self, out_dir: str | os.PathLike[str]) -> None:
+    def __init__(self, out_dir: str | os.PathLike[str], *, poses_recorded: bool = False) -> None:
         self.out_dir = Path(out_dir)
+        self._step0 = 0 if poses_recorded else 1
         self._stack = ExitStack()
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -204,17 +222,23 @@ class ReplayWriter:
             self._stack.close()
             raise LasercalError(f"{self.out_dir}: cannot write ({err.strerror})") from err
         self._commands.write(_COMMANDS_HEAD + "\n")
-        self._trajectory.write("step,x,y,theta\n" + _trajectory_row(0, np.zeros(3)))
+        self._trajectory.write("step,x,y,theta\n")
+        if not poses_recorded:
+            self._trajectory.write(_trajectory_row(0, np.zeros(3)))
 
     def _text(self, name: str) -> TextIO:
         tmp = self._stack.enter_context(atomic_path(self.out_dir / name))
         return self._stack.enter_context(open(tmp, "w", encoding="utf-8"))
 
-    def add_frame(self, i: int, frame: ReplayFrame, pose_after: NDArray[np.float64],
+    def add_frame(self, i: int, frame: ReplayFrame, pose: NDArray[np.float64],
                   tri: Triangulated) -> None:
-        """Append frame ``i``: its row, trajectory step, decision line and valid points."""
-        self._commands.write(_command_row(i, frame, pose_after))
-        self._trajectory.write(_trajectory_row(i + 1, pose_after))
+        """Append frame ``i``: its row, trajectory step, decision line and valid points.
+
+        ``pose`` is the pose after the frame's command (dead reckoning) or the frame's recorded
+        pose (``poses_recorded``).
+        """
+        self._commands.write(_command_row(i, frame, pose))
+        self._trajectory.write(_trajectory_row(i + self._step0, pose))
         self._decisions.write(_decision_line(i, frame))
         ok = tri.valid
         self._points.add(tri.p_cam[ok], tri.uv[ok], np.full(int(ok.sum()), tri.frame, np.int32),
@@ -252,16 +276,20 @@ def replay_sequence(
     control: ControlConfig | None = None,
     drive: DriveSpec | None = None,
     target: TargetConfig | None = None,
+    poses: Poses | None = None,
+    poses_source: str = "poses",
     out_dir: str | os.PathLike[str] | None = None,
     on_frame: _ReplayHook | None = None,
 ) -> ReplayResult:
     """Run the navigation pipeline over recorded frames, as the robot would have (open loop).
 
     Each frame: :class:`lasercal.sensing.pipeline.FramePipeline` (stripe -> triangulation ->
-    local map, as ``lasercal reconstruct``) -> target -> :func:`decide` -> :func:`wheel_command`;
-    the commands are integrated with the kinematics (eq 19, corrected) at ``1 / fps`` per frame
-    for the dead-reckoned trajectory. The recorded robot did not necessarily follow these
-    commands: the trajectory is what the policy would have driven, not where the camera was.
+    local map, as ``lasercal reconstruct``) -> target -> :func:`decide` -> :func:`wheel_command`.
+    The pose the frame was seen from, which places its obstacles and target in the policy's
+    memory, is the recorded one when ``poses`` are given; without them the commands are
+    integrated with the kinematics (eq 19, corrected) at ``1 / fps`` per frame. The recorded
+    robot did not necessarily follow these commands, so a dead-reckoned trajectory is what the
+    policy would have driven, not where the camera was: on a real recording, give the poses.
 
     Parameters
     ----------
@@ -275,17 +303,24 @@ def replay_sequence(
     preset, orientation, color, crop_to_plane
         The stripe search (:class:`lasercal.sensing.pipeline.FramePipeline`).
     policy, control, drive, target : configs, optional
+    poses : Poses, optional
+        The robot's recorded pose per input frame, frame W (``frame`` = position in
+        ``frames``, skipped frames included, as :func:`lasercal.sensing.reconstruct.reconstruct`
+        matches them): they replace dead reckoning. None: dead-reckon the commands.
+    poses_source : str
+        What the poses came from, for messages (``poses.csv``, ``run.bag /odom``).
     out_dir : path-like, optional
         Stream ``commands.csv``, ``trajectory.csv``, ``decisions.jsonl`` and ``points.ply`` into
         this folder as frames finish (:class:`ReplayWriter`): memory stays independent of the
         number of frames, and the result holds no per-frame records. None: keep them in memory.
     on_frame : callable, optional
         ``on_frame(index, item, result, command, decision, pose)``, called once per replayed
-        frame after its records are out: ``index`` the frame's index among the replayed frames
-        (the ``frame`` column of ``commands.csv``), ``item`` its :class:`FrameInput`, ``result``
-        the :class:`lasercal.sensing.pipeline.FrameResult`, ``command`` the
-        :class:`WheelCommand`, ``decision`` the :class:`NavDecision`, ``pose`` the dead-reckoned
-        robot pose ``(x, y, theta)`` the frame was seen from (before its command), frame W. An
+        frame after its records are out and before the next frame is taken from ``frames``:
+        ``index`` the frame's index among the replayed frames (the ``frame`` column of
+        ``commands.csv``), ``item`` its :class:`FrameInput`, ``result`` the
+        :class:`lasercal.sensing.pipeline.FrameResult`, ``command`` the :class:`WheelCommand`,
+        ``decision`` the :class:`NavDecision`, ``pose`` the robot pose ``(x, y, theta)`` the
+        frame was seen from (before its command; the recorded one with ``poses``), frame W. An
         exception it raises ends the replay (the streamed files are removed).
 
     Returns
@@ -300,21 +335,26 @@ def replay_sequence(
         If ``fps`` is not positive, or for an unknown preset or orientation.
     InputImageError
         If a frame's size differs from the rig's camera.
+    PoseFileError
+        If ``poses`` has no pose for a replayed frame.
     """
     if not fps > 0:
         raise ConfigError(f"fps: expected a positive frame rate, got {fps}")
     pipe = FramePipeline(rig, preset=preset, orientation=orientation, color=color,
                          crop_to_plane=crop_to_plane)
     run = _Run(rig, policy=policy, control=control, drive=drive, target=target,
-               keep=out_dir is None)
-    sink = ReplayWriter(out_dir) if out_dir is not None else None
+               keep=out_dir is None, recorded=poses is not None)
+    sink = (ReplayWriter(out_dir, poses_recorded=poses is not None) if out_dir is not None
+            else None)
     with ExitStack() as stack:
         if sink is not None:
             stack.enter_context(sink)
-        for item in frames:
+        for k, item in enumerate(frames):
             if item.image is None:
                 run.skipped.append((item.name, item.error or "unreadable"))
                 continue
+            if poses is not None:
+                run.pose = _recorded_pose(poses, k, item.name, poses_source)
             i, pose = run.n_frames, tuple(float(v) for v in run.pose)
             result = pipe(item.image, off=item.off, frame=i, name=item.name)
             record = run.step(item, result, fps)
@@ -327,31 +367,46 @@ def replay_sequence(
     return run.result(pipe.color, None if out_dir is None else Path(out_dir))
 
 
+def _recorded_pose(poses: Poses, k: int, name: str, source: str) -> NDArray[np.float64]:
+    try:
+        return np.array(poses.at(k), dtype=np.float64)
+    except KeyError:
+        raise PoseFileError(f"{source}: no pose for input frame {k} ({name}); navigate places "
+                            "every frame it replays with its recorded pose") from None
+
+
 class _Run:
-    """The replay's state over frames: policy state, dead-reckoned pose, counts, records."""
+    """The replay's state over frames: policy state, robot pose, counts, records."""
 
     def __init__(self, rig: Rig, *, policy: PolicyConfig | None, control: ControlConfig | None,
-                 drive: DriveSpec | None, target: TargetConfig | None, keep: bool) -> None:
+                 drive: DriveSpec | None, target: TargetConfig | None, keep: bool,
+                 recorded: bool = False) -> None:
         self.rig = rig
         self.policy = PolicyConfig() if policy is None else policy
         self.control = ControlConfig() if control is None else control
         self.drive = DriveSpec() if drive is None else drive
         self.target = TargetConfig() if target is None else target
         self.state, self.pose = PolicyState(), np.zeros(3)
+        self.recorded = recorded           # the caller sets self.pose before each step
         self.n_frames = 0
         self.counts: dict[str, int] = {}
         self.trail = PoseTrail()
-        self.trail.add(self.pose)
-        self.obstacles = VoxelMap(_OBSTACLE_CELL_M)
         self.skipped: list[tuple[str, str]] = []
         self.keep = keep                   # in memory: every record, pose and point as well
         self.frames: list[ReplayFrame] = []
-        self.poses: list[NDArray[np.float64]] = [self.pose]
+        self.poses: list[NDArray[np.float64]] = []
+        if not recorded:                   # dead reckoning starts at the origin
+            self.trail.add(self.pose)
+            self.poses.append(self.pose)
+        self.obstacles = VoxelMap(_OBSTACLE_CELL_M)
         self.obstacle_points: list[NDArray[np.float64]] = []
         self.points = PointCollector()
 
     def step(self, item: FrameInput, result: FrameResult, fps: float) -> ReplayFrame:
-        """Decide on one frame's map and target, command, and dead-reckon one frame period."""
+        """Decide on one frame's map and target, command, and dead-reckon one frame period.
+
+        With recorded poses ``self.pose`` is the frame's and stays so.
+        """
         assert item.image is not None, "skipped frames have no step"
         det, tri, fm = result
         seen = detect_target(item.image, self.rig.camera, mount=self.rig.mount,
@@ -361,8 +416,9 @@ class _Run:
         cmd = wheel_command(dec, config=self.policy, control=self.control)
         world = robot_to_world_xy(self.pose, fm.points_robot[~fm.point_floor, :2])
         self.obstacles.add(np.column_stack([world, np.zeros(len(world))]))
-        self.pose = integrate_pose(self.pose, cmd.omega_l, cmd.omega_r, 1.0 / fps,
-                                   drive=self.drive)
+        if not self.recorded:
+            self.pose = integrate_pose(self.pose, cmd.omega_l, cmd.omega_r, 1.0 / fps,
+                                       drive=self.drive)
         record = ReplayFrame(item.name, self.n_frames / fps, len(det.uv), int(tri.valid.sum()),
                              tuple(o.to_dict() for o in fm.obstacles), dec, cmd, goal)
         self.n_frames += 1
@@ -379,12 +435,13 @@ class _Run:
         kept = None
         if self.keep:
             pts = self.obstacle_points
-            kept = _Kept(tuple(self.frames), np.array(self.poses),
+            kept = _Kept(tuple(self.frames), np.array(self.poses).reshape(-1, 3),
                          np.concatenate(pts) if pts else np.zeros((0, 2)), *self.points.arrays())
+        labels = self.trail.labels()
         return ReplayResult(self.n_frames, dict(self.counts), self.pose.copy(),
-                            self.trail.poses(), self.trail.labels()[1:],
+                            self.trail.poses(), labels if self.recorded else labels[1:],
                             self.obstacles.centroids()[:, :2], tuple(self.skipped), laser_color,
-                            out_dir, kept)
+                            out_dir, poses_recorded=self.recorded, _kept=kept)
 
 
 def _command_row(i: int, f: ReplayFrame, pose_after: NDArray[np.float64]) -> str:
@@ -420,7 +477,160 @@ def commands_csv(result: ReplayResult) -> str:
     -------
     str
         Columns ``frame,name,t,decision,omega_l,omega_r,n_stripe,n_obstacles,d_l_bar,d_r_bar,
-        d_p,d_m,x,y,theta,reason`` (pose after the command, metres and radians).
+        d_p,d_m,x,y,theta,reason`` (pose after the command, or the frame's recorded pose,
+        metres and radians).
     """
+    after = 0 if result.poses_recorded else 1
     return _COMMANDS_HEAD + "\n" + "".join(
-        _command_row(i, f, result.poses[i + 1]) for i, f in enumerate(result.frames))
+        _command_row(i, f, result.poses[i + after]) for i, f in enumerate(result.frames))
+
+
+_COMPARE_HEAD = "frame,name,t,v,omega,v_recorded,omega_recorded,dv,domega,beyond"
+
+
+@dataclass(frozen=True)
+class CommandComparison:
+    """How the policy's commands differ from the recorded ones, over a replay.
+
+    ``dv = v - v_recorded`` and ``domega = omega - omega_recorded`` per frame that had a
+    recorded command in force; the figures are over those frames (None when there were none).
+
+    Attributes
+    ----------
+    n_frames : int
+        Frames compared or not.
+    n_compared : int
+        Frames with a recorded command.
+    rms_dv_mps, rms_domega_rad_s : float or None
+        Root mean square differences.
+    max_abs_dv_mps, max_abs_domega_rad_s : float or None
+        Largest differences.
+    n_beyond : int
+        Frames where ``|dv| > v_tol_mps`` or ``|domega| > omega_tol_rad_s``.
+    v_tol_mps, omega_tol_rad_s : float
+        The thresholds.
+    """
+
+    n_frames: int
+    n_compared: int
+    rms_dv_mps: float | None
+    rms_domega_rad_s: float | None
+    max_abs_dv_mps: float | None
+    max_abs_domega_rad_s: float | None
+    n_beyond: int
+    v_tol_mps: float
+    omega_tol_rad_s: float
+
+    @property
+    def fraction_beyond(self) -> float | None:
+        """``n_beyond / n_compared`` (None without a compared frame)."""
+        return self.n_beyond / self.n_compared if self.n_compared else None
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-able view, figures rounded to 1e-6."""
+        def num(x: float | None) -> float | None:
+            return None if x is None else round(x, 6)
+
+        return {"frames": self.n_frames, "frames_compared": self.n_compared,
+                "frames_without_command": self.n_frames - self.n_compared,
+                "rms_dv_mps": num(self.rms_dv_mps),
+                "rms_domega_rad_s": num(self.rms_domega_rad_s),
+                "max_abs_dv_mps": num(self.max_abs_dv_mps),
+                "max_abs_domega_rad_s": num(self.max_abs_domega_rad_s),
+                "frames_beyond": self.n_beyond, "fraction_beyond": num(self.fraction_beyond),
+                "v_tol_mps": self.v_tol_mps, "omega_tol_rad_s": self.omega_tol_rad_s}
+
+
+class CommandComparer:
+    """Compare the policy's commands with recorded ones, frame by frame, in constant memory.
+
+    Each :meth:`add` turns the policy's wheel speeds into ``(v, omega)`` with the drive's
+    kinematics (eq 19, corrected) and returns the frame's row of the comparison table;
+    :meth:`summary` gives the figures so far.
+
+    Parameters
+    ----------
+    drive : DriveSpec, optional
+        The kinematics the replay used.
+    v_tol_mps : float
+        A frame whose speeds differ by more than this is counted as beyond.
+    omega_tol_rad_s : float
+        Likewise for the turn rates.
+
+    Raises
+    ------
+    ConfigError
+        When a threshold is not positive.
+
+    Examples
+    --------
+    >>> cmp = CommandComparer()
+    >>> row = cmp.add(0, "f0", 0.0, WheelCommand(2.0, 2.0), 0.1, 0.0)
+    >>> cmp.summary().n_compared, round(cmp.summary().rms_dv_mps, 6)
+    (1, 0.0)
+    """
+
+    #: Header of the table :meth:`add` writes rows of.
+    header = _COMPARE_HEAD
+
+    def __init__(self, *, drive: DriveSpec | None = None, v_tol_mps: float = 0.05,
+                 omega_tol_rad_s: float = 0.1) -> None:
+        if not (v_tol_mps > 0 and omega_tol_rad_s > 0):
+            raise ConfigError(f"v_tol_mps, omega_tol_rad_s: expected > 0, got {v_tol_mps}, "
+                              f"{omega_tol_rad_s}")
+        self.drive = DriveSpec() if drive is None else drive
+        self.v_tol_mps, self.omega_tol_rad_s = float(v_tol_mps), float(omega_tol_rad_s)
+        self._n = self._n_compared = self._n_beyond = 0
+        self._sum_sq = np.zeros(2)
+        self._max_abs = np.zeros(2)
+
+    def add(self, i: int, name: str, t: float, command: WheelCommand, v_recorded: float,
+            omega_recorded: float) -> str:
+        """Add one frame; return its CSV row (``v_recorded`` NaN: no command recorded).
+
+        Parameters
+        ----------
+        i : int
+            The frame's index (``commands.csv``'s ``frame``).
+        name : str
+            Its name.
+        t : float
+            Its time, seconds (the recorded stamp).
+        command : WheelCommand
+            The policy's command.
+        v_recorded, omega_recorded : float
+            The command in force on the robot (:func:`lasercal.io.bag_in.twist_at`), m/s and
+            rad/s; NaN when none was.
+
+        Returns
+        -------
+        str
+            ``frame,name,t,v,omega,v_recorded,omega_recorded,dv,domega,beyond`` and a newline;
+            the recorded and difference columns empty without a recorded command.
+        """
+        v, omega = (float(x) for x in body_velocity(command.omega_l, command.omega_r,
+                                                     drive=self.drive))
+        self._n += 1
+        label = name.replace('"', "'")
+        head = f'{i},"{label}",{t:.6f},{v:.6f},{omega:.6f}'
+        if not (np.isfinite(v_recorded) and np.isfinite(omega_recorded)):
+            return head + ",,,,,\n"
+        d = np.array([v - v_recorded, omega - omega_recorded])
+        beyond = bool(abs(d[0]) > self.v_tol_mps or abs(d[1]) > self.omega_tol_rad_s)
+        self._n_compared += 1
+        self._n_beyond += beyond
+        self._sum_sq += d * d
+        self._max_abs = np.maximum(self._max_abs, np.abs(d))
+        return (f"{head},{v_recorded:.6f},{omega_recorded:.6f},{d[0]:.6f},{d[1]:.6f},"
+                f"{int(beyond)}\n")
+
+    def summary(self) -> CommandComparison:
+        """The figures over the frames added so far."""
+        n = self._n_compared
+        rms = np.sqrt(self._sum_sq / n) if n else None
+        mx = self._max_abs if n else None
+        return CommandComparison(
+            self._n, n, None if rms is None else float(rms[0]),
+            None if rms is None else float(rms[1]), None if mx is None else float(mx[0]),
+            None if mx is None else float(mx[1]), self._n_beyond, self.v_tol_mps,
+            self.omega_tol_rad_s)

@@ -47,3 +47,36 @@ def test_stopping_early_releases_the_source(tmp_path):
 def test_a_missing_device_is_one_line(tmp_path):
     with pytest.raises(InputImageError, match="cannot open it as a camera"):
         open_live(str(tmp_path / "nope.avi"))
+
+
+def test_a_url_that_cannot_be_opened_is_named_as_given():
+    with pytest.raises(InputImageError, match=r"^http://127\.0\.0\.1:9/cam\.mjpg: cannot open"):
+        open_live("http://127.0.0.1:9/cam.mjpg")
+
+
+def test_ctrl_c_inside_stop_on_interrupt_ends_the_frames_after_the_current_one(tmp_path):
+    import signal
+
+    live = open_live(str(_video(tmp_path / "v.avi")), realtime=False)
+    seen = []
+    with live.stop_on_interrupt():
+        for f in live:
+            seen.append(f)
+            if len(seen) == 2:
+                signal.raise_signal(signal.SIGINT)   # the handler stops the source, no raise
+                seen.append("still running")
+    assert len(seen) == 3 and live.interrupted and not live._thread.is_alive()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert [f.name for f in seen[:2]] == ["v.avi#000000", "v.avi#000001"]
+    assert np.isfinite(live.last_time_s)
+
+
+def test_a_second_ctrl_c_interrupts_at_once(tmp_path):
+    import signal
+
+    live = open_live(str(_video(tmp_path / "v.avi")), realtime=False)
+    with pytest.raises(KeyboardInterrupt), live.stop_on_interrupt():
+        for _ in live:
+            signal.raise_signal(signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)
+    assert live.interrupted and not live._thread.is_alive()
