@@ -77,6 +77,7 @@ def simulate(
     if json_out:
         emit_json(summary)
     elif not quiet:
-        console.print(f"{summary['outcome']} after {summary['time_s']:.1f} s, path "
-                      f"{summary['path_length_m']:.2f} m; stages: "
+        # from the result, not the summary's 3-decimal figures: the plot's title rounds the same
+        console.print(f"{summary['outcome']} after {result.time_s:.1f} s, path "
+                      f"{result.path_length_m:.2f} m; stages: "
                       f"{' -> '.join(summary['stages'])}; wrote {len(files)} files to {out}")

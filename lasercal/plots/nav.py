@@ -122,9 +122,10 @@ def plot_sim(ax: Any, result: SimResult) -> Any:
     Axes
     """
     plot_world(ax, result.world)
-    plot_path(ax, result.poses, decisions=result.decisions,
+    plot_path(ax, result.poses, decisions=result.step_stages,
               footprint_radius_m=result.world.robot.footprint_radius_m, label="true path")
     ax.plot(result.odom[:, 0], result.odom[:, 1], "--", color="0.4", lw=0.8, label="odometry")
     ax.set_title(f"{result.outcome} after {result.time_s:.1f} s, path {result.path_length_m:.2f} m")
-    ax.legend(loc="best", fontsize=7, markerscale=3)
+    # beside the axes: inside, it can cover the target's label
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, markerscale=3)
     return ax

@@ -208,6 +208,9 @@ class SimResult:
         ``recovery_back_off``).
     reasons : tuple of str
         Per step, why.
+    step_stages : tuple of str
+        Per step, the stage it belongs to: the decision, or ``avoid_left``/``avoid_right``
+        through the turns and steering of one Table 1 detour (as the ``stage`` events name it).
     n_obstacles : (N - 1,) int array
         Obstacles in each step's FrameMap.
     events : tuple of SimEvent
@@ -223,6 +226,7 @@ class SimResult:
     commands: NDArray[np.float64]
     decisions: tuple[str, ...]
     reasons: tuple[str, ...]
+    step_stages: tuple[str, ...]
     n_obstacles: NDArray[np.int_]
     events: tuple[SimEvent, ...]
     frames: tuple[NDArray[np.uint8], ...]
@@ -438,7 +442,7 @@ def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, 
     pose = np.array(robot.start, dtype=np.float64)
     odom = pose.copy()
     ts, poses, odoms = [0.0], [pose], [odom]
-    cmds, names, reasons, n_obs, frames = [], [], [], [], []
+    cmds, names, reasons, step_stages, n_obs, frames = [], [], [], [], [], []
     events = [SimEvent(0.0, "start", {"pose": [round(float(v), 4) for v in pose]})]
     stages, seen = _Stages(hold=5), False
     outcome = "timeout"
@@ -462,6 +466,7 @@ def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, 
         cmds.append((cmd.omega_l, cmd.omega_r))
         names.append(name)
         reasons.append(reason)
+        step_stages.append(stage)
         n_obs.append(len(reading.frame_map.obstacles) if reading.frame_map is not None else 0)
         ev = stages.update(t - dt, stage, reason)
         if ev is not None:
@@ -476,6 +481,7 @@ def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, 
     return SimResult(outcome=outcome, t=np.array(ts), poses=np.array(poses), odom=np.array(odoms),
                      commands=np.array(cmds, dtype=np.float64).reshape(-1, 2),
                      decisions=tuple(names), reasons=tuple(reasons),
+                     step_stages=tuple(step_stages),
                      n_obstacles=np.array(n_obs, dtype=np.int_), events=tuple(events),
                      frames=tuple(frames), world=world)
 

@@ -69,7 +69,7 @@ def _fake_result(world, outcome, poses, detail=None):
     return SimResult(outcome=outcome, t=t, poses=np.array(poses, float),
                      odom=np.array(poses, float), commands=np.zeros((n - 1, 2)),
                      decisions=("keep_heading",) * (n - 1), reasons=("",) * (n - 1),
-                     n_obstacles=np.zeros(n - 1, int),
+                     step_stages=("keep_heading",) * (n - 1), n_obstacles=np.zeros(n - 1, int),
                      events=(SimEvent(float(t[-1]), outcome, detail or {}),), frames=(),
                      world=world)
 
