@@ -17,6 +17,11 @@ out of is open floor again 1.5 m later, and the path leads back in. Here returns
 ``map_range_m``. The local DWA sees only returns within its arcs' reach (1.05 m by default),
 which both memories hold alike. Without a known target the goal is ``heading_goal_m`` ahead
 along the start heading, as Table 1's pre-determined direction.
+
+Scan columns without a return are read as Table 1 reads them
+(:func:`lasercal.nav.policy.stripe_missing`): when most of the corridor ahead has none, the
+stripe is missing and those columns are obstacles close ahead (the robot turns in place until
+the stripe returns); a few dark columns are unknown, not obstacles.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from lasercal.nav.global_planner import (
 )
 from lasercal.nav.kinematics import DriveSpec
 from lasercal.nav.memory import MemoryConfig, MemoryState, target_in_robot, update_memory
+from lasercal.nav.policy import BlindConfig, stripe_missing
 from lasercal.nav.reference import DWAConfig, DWAResult, arc_command, dwa_command
 from lasercal.sensing.localmap import FrameMap
 
@@ -111,6 +117,13 @@ class DWAPlannerConfig:
     robot_width_m, target_exclusion_m : float
         As in :class:`lasercal.nav.policy.PolicyConfig`: for the memory's travel and the
         returns of the target post, which are not remembered.
+    blind : BlindConfig
+        Table 1's rule for a missing stripe (with ``robot_width_m`` and ``safe_distance_m``,
+        :func:`lasercal.nav.policy.stripe_missing`): when the stripe is missing in the
+        corridor ahead, the columns without a return are obstacles close ahead for the local
+        DWA; otherwise they are unknown, as a few dark columns are.
+    safe_distance_m : float
+        Table 1's safe distance (the corridor's reach in that rule).
     replan_frames : int
         Replan every this many frames (and whenever the path is blocked or the goal moves).
     lookahead_m : float
@@ -128,6 +141,8 @@ class DWAPlannerConfig:
     map_range_m: float = 6.0
     robot_width_m: float = 0.40
     target_exclusion_m: float = 0.3
+    blind: BlindConfig = field(default_factory=BlindConfig)
+    safe_distance_m: float = 0.8
     replan_frames: int = 6
     lookahead_m: float = 0.6
     check_m: float = 1.5
@@ -325,8 +340,11 @@ def _track_or_rotate(
     pts = world_to_robot_xy(pose, state.memory.xy[state.memory.age > 0])  # this frame's: scan
     # no arc of the window reaches farther: the rest cannot change which arcs are admissible
     reach = dc.max_speed_m_s * dc.horizon_s + dc.robot_radius_m + dc.margin_m + 1e-6
+    blind = frame_map is not None and stripe_missing(
+        frame_map, target, robot_width_m=config.robot_width_m,
+        safe_distance_m=config.safe_distance_m, blind=config.blind)
     res = dwa_command(frame_map, goal, state.velocity, memory_robot=pts[np.hypot(*pts.T) < reach],
-                      drive=drive, config=dc)
+                      drive=drive, blind=blind, config=dc)
     bearing = float(np.arctan2(goal[1], goal[0]))
     if state.mode == "rotate":
         accelerates = res.v_m_s >= state.velocity[0] + dc.accel_m_s2 * dc.period_s - 1e-9

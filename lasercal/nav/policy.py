@@ -63,7 +63,7 @@ from lasercal.sensing.localmap import FrameMap, Obstacle
 
 # Decision and NavDecision are Table 1's, re-exported: they are what decide returns
 __all__ = ["BlindConfig", "Decision", "NavDecision", "PolicyConfig", "PolicyState", "decide",
-           "wheel_command"]
+           "stripe_missing", "wheel_command"]
 
 
 @dataclass(frozen=True)
@@ -230,7 +230,9 @@ def decide(
                          + config.arrive_tolerance_m):
         return (NavDecision(Decision.ARRIVED, "target within d_s", goal_robot=goal,
                             forward_scale=0.0), replace(state, arrived=True))
-    if frame_map is None or _is_blind(frame_map, goal, config):
+    if frame_map is None or stripe_missing(frame_map, goal, robot_width_m=config.robot_width_m,
+                                           safe_distance_m=config.table1.safe_distance_m,
+                                           blind=config.blind):
         return _blind_decision(state, goal, config)
     obstacles = _not_target(frame_map.obstacles, goal, config)
     raw = table1_decision(obstacles, robot_width_m=config.robot_width_m, config=config.table1)
@@ -293,30 +295,44 @@ def _not_target(obstacles: Sequence[Obstacle], goal: tuple[float, float] | None,
                                              - goal[1]) > config.target_exclusion_m]
 
 
-def _is_blind(frame_map: FrameMap, goal: tuple[float, float] | None,
-              config: PolicyConfig) -> bool:
+def stripe_missing(frame_map: FrameMap, goal: tuple[float, float] | None, *,
+                   robot_width_m: float, safe_distance_m: float,
+                   blind: BlindConfig = BlindConfig()) -> bool:
     """No return in the robot's corridor: a drop-off, a black surface or something too close.
 
-    Columns toward the known target are left out: the marker's colour reflects little of a red
-    laser, so the post itself is a legitimate hole in the stripe.
+    More than ``blind.fraction`` of the scan columns in the corridor (the robot's width, out to
+    the free range or ``safe_distance_m``) have no return. Columns toward the known target are
+    left out: the marker's colour reflects little of a red laser, so the post itself is a
+    legitimate hole in the stripe.
+
+    Parameters
+    ----------
+    frame_map : lasercal.sensing.localmap.FrameMap
+    goal : (2,) tuple or None
+        The known target, robot frame, metres.
+    robot_width_m, safe_distance_m : float
+    blind : BlindConfig
+
+    Returns
+    -------
+    bool
     """
     bearing = np.asarray(frame_map.scan_bearing_rad, dtype=np.float64)
     hit = np.asarray(frame_map.scan_hit, dtype=bool)
     if bearing.size == 0:
         return True
-    safe = config.table1.safe_distance_m
-    reach = max(float(frame_map.free_range_m), safe)
+    reach = max(float(frame_map.free_range_m), safe_distance_m)
     if not np.isfinite(reach):
-        reach = safe
-    corridor = np.abs(np.tan(np.clip(bearing, -1.5, 1.5))) * reach <= config.robot_width_m / 2
+        reach = safe_distance_m
+    corridor = np.abs(np.tan(np.clip(bearing, -1.5, 1.5))) * reach <= robot_width_m / 2
     if not np.any(corridor):
         corridor = np.abs(bearing) <= np.min(np.abs(bearing)) + 1e-9
     if goal is not None and np.hypot(*goal) > 1e-6:
-        half = np.arctan2(config.blind.target_shadow_m, np.hypot(*goal))
+        half = np.arctan2(blind.target_shadow_m, np.hypot(*goal))
         corridor &= np.abs(wrap_angle(bearing - np.arctan2(goal[1], goal[0]))) > half
         if not np.any(corridor):
             return False
-    return float(np.mean(~hit[corridor])) > config.blind.fraction
+    return float(np.mean(~hit[corridor])) > blind.fraction
 
 
 def _blind_decision(

@@ -110,26 +110,30 @@ class DWAResult:
     clearance_m: float
 
 
-def scan_points(frame_map: FrameMap, *, blind_range_m: float = 0.4) -> NDArray[np.float64]:
+def scan_points(frame_map: FrameMap, *, blind_range_m: float = 0.4,
+                blind: bool = True) -> NDArray[np.float64]:
     """Obstacle points of a frame's scan in the robot frame (x, y), metres.
 
     Parameters
     ----------
     frame_map : lasercal.sensing.localmap.FrameMap
     blind_range_m : float
-        Range given to columns without any return (danger, not free space).
+        Range given to columns without any return.
+    blind : bool
+        Columns without a return are danger (True) or unknown, left out (False).
 
     Returns
     -------
     (M, 2) float array
-        Obstacle returns and blind columns; floor returns are free space and left out.
+        Obstacle returns and, with ``blind``, blind columns; floor returns are free space and
+        left out.
     """
     b = np.asarray(frame_map.scan_bearing_rad, dtype=np.float64)
     r = np.asarray(frame_map.scan_range_m, dtype=np.float64)
     hit = np.asarray(frame_map.scan_hit, dtype=bool)
     obst = hit & ~np.asarray(frame_map.scan_floor, dtype=bool)
     r = np.where(hit, r, blind_range_m)
-    keep = obst | ~hit
+    keep = obst | ~hit if blind else obst
     return np.column_stack([r[keep] * np.cos(b[keep]), r[keep] * np.sin(b[keep])])
 
 
@@ -204,6 +208,7 @@ def dwa_command(
     *,
     memory_robot: ArrayLike | None = None,
     drive: DriveSpec | None = None,
+    blind: bool = True,
     config: DWAConfig = DWAConfig(),
 ) -> DWAResult:
     """One step of the dynamic window approach on this frame's stripe scan.
@@ -221,6 +226,10 @@ def dwa_command(
         robot frame), added to this frame's.
     drive : DriveSpec, optional
         Converts ``(v, omega)`` to wheel speeds and limits them (``DriveSpec()`` by default).
+    blind : bool
+        Scan columns without a return are obstacles at ``config.blind_range_m`` (True), or
+        unknown and left out (False: the caller judged the stripe present, as
+        :func:`lasercal.nav.policy.stripe_missing` does).
     config : DWAConfig
 
     Returns
@@ -240,7 +249,8 @@ def dwa_command(
     if frame_map is None:
         return _command(0.0, config.max_turn_rad_s * 0.5 * np.sign(goal[1] or 1.0), drive, 0,
                         float("inf"))
-    pts = scan_points(frame_map, blind_range_m=config.blind_range_m)[::max(1, config.point_stride)]
+    pts = scan_points(frame_map, blind_range_m=config.blind_range_m,
+                      blind=blind)[::max(1, config.point_stride)]
     if memory_robot is not None:
         pts = np.concatenate([pts, np.asarray(memory_robot, dtype=np.float64).reshape(-1, 2)])
     v_max = min(config.max_speed_m_s, drive.wheel_radius_m * drive.max_wheel_speed_rad_s)

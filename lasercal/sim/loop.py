@@ -91,8 +91,9 @@ class SimConfig:
     policy, control, drive, dwa, target : configs
         Of the policy, the controllers, the robot, ``dwa-local`` and the marker detector.
     dwa_planner : DWAPlannerConfig
-        Of ``dwa``: its local DWA, global planner and recovery. Its memory, robot width and
-        target exclusion are replaced by the policy's (the same map and robot as Table 1), its
+        Of ``dwa``: its local DWA, global planner and recovery. Its memory, robot width,
+        target exclusion and missing-stripe rule are replaced by the policy's (the same map,
+        robot and reading of the stripe as Table 1), its
         DWA's period and ``d_s`` by ``rate_hz`` and the policy's, as for ``dwa-local``, and its
         DWA's ``robot_radius_m`` by ``dwa.robot_radius_m`` (one footprint for both DWAs).
     wheel_slip : float
@@ -329,7 +330,8 @@ class _Planner:
                       robot_radius_m=config.dwa.robot_radius_m)
         self.dwa_config = replace(dp, dwa=dwa, memory=pc.memory,
                                   robot_width_m=pc.robot_width_m,
-                                  target_exclusion_m=pc.target_exclusion_m)
+                                  target_exclusion_m=pc.target_exclusion_m, blind=pc.blind,
+                                  safe_distance_m=pc.table1.safe_distance_m)
         self.dwa_state = DWAPlannerState()
         self.target_odom: tuple[float, float] | None = None
         self.vel = (0.0, 0.0)

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -98,3 +100,23 @@ def test_refusals():
         DWAPlannerConfig(replan_frames=0)
     with pytest.raises(ConfigError, match="odom_pose"):
         dwa_planner_step(None, None, DWAPlannerState(), odom_pose=(0.0, np.nan, 0.0))
+
+
+def test_a_few_dark_columns_are_unknown_a_missing_stripe_is_danger():
+    # a Jackal-sized circle (0.333 m): a blind column's point at 0.4 m would stop every arc
+    cfg = DWAPlannerConfig(dwa=replace(CFG.dwa, robot_radius_m=0.333))
+    few = np.ones(64, bool)
+    few[30] = False                                   # one dark column straight ahead
+    steps, _ = run([fmap(hit=few)] * 3, (3.0, 0.0), config=cfg)
+    assert [s.decision for s in steps] == ["dwa"] * 3
+    # the window opens at its full acceleration, every arc admissible
+    assert steps[-1].v_m_s == pytest.approx(3 * cfg.dwa.accel_m_s2 * cfg.dwa.period_s)
+    assert steps[-1].reason == steps[0].reason
+    # Table 1's rule: most of the corridor without a return is a missing stripe, and those
+    # columns stand 0.4 m ahead: the robot creeps, on fewer arcs, and does not speed up
+    most = np.ones(64, bool)
+    most[20:44] = False
+    blind, _ = run([fmap(hit=most)] * 3, (3.0, 0.0), config=cfg)
+    assert all(s.v_m_s <= cfg.dwa.accel_m_s2 * cfg.dwa.period_s + 1e-12 for s in blind)
+    n_arcs = [int(s.reason.split()[0]) for s in (*blind, steps[-1])]
+    assert max(n_arcs[:3]) < n_arcs[3]
