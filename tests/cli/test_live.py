@@ -12,6 +12,16 @@ from lasercal.io.outdir import MANIFEST_NAME
 from lasercal.io.pointcloud import read_points_ply
 from tests.cli.test_navigate import _frames, rig_file  # noqa: F401 - the fixture is used
 
+
+@pytest.fixture(autouse=True)
+def _python_sigint():
+    """Python's own Ctrl-C handler for each test, whatever the runner was started with (a
+    background job starts with SIGINT ignored)."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 runner = CliRunner()
 
 

@@ -1,5 +1,6 @@
 """A live source, tested with a video file played at its frame rate (no camera here)."""
 
+import signal
 import time
 
 import cv2
@@ -8,6 +9,15 @@ import pytest
 
 from lasercal.errors import InputImageError
 from lasercal.sensing.live import open_live
+
+
+@pytest.fixture(autouse=True)
+def _python_sigint():
+    """Python's own Ctrl-C handler for each test, whatever the runner was started with (a
+    background job starts with SIGINT ignored)."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
 
 
 def _video(path, n=20, fps=50.0, size=(64, 48)):
