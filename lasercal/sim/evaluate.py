@@ -23,13 +23,14 @@ from __future__ import annotations
 import contextlib
 import os
 import time
+from concurrent.futures import CancelledError
 from collections.abc import Generator, Iterable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from lasercal.errors import ConfigError
+from lasercal.errors import ConfigError, LasercalError
 from lasercal.rig import Rig
 from lasercal.scene import World
 from lasercal.sim.loop import PLANNERS, SimConfig, SimResult, for_robot, simulate
@@ -325,7 +326,13 @@ def _stream(by_name: dict[str, EvalWorld], runs: Sequence[EvalRun],
                              success_radius_m=success_radius_m, pure=False) for r in runs]
         try:
             for fut in as_completed(futures):
-                yield fut.result()
+                try:
+                    yield fut.result()
+                except CancelledError:   # the cluster dropped it: a worker died with its data
+                    raise LasercalError(
+                        "evaluate: the Dask cluster lost a run (a worker was killed or ran out "
+                        "of memory); the runs finished before it are kept, and the same "
+                        "command resumes from them") from None
         finally:
             cl.cancel(futures)
 

@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from lasercal.errors import ConfigError
+from lasercal.errors import ConfigError, LasercalError
 from lasercal.scene import RobotSpec, Target, World
 from lasercal.sim import evaluate as ev
 from lasercal.sim.evaluate import (
@@ -51,6 +51,19 @@ def test_every_run_once_on_the_cluster_and_as_run_one_alone(cluster):
     ref = reference_length_m(OPEN)
     assert got.reference_length_m == ref and got.barn_metric == barn_metric(True, got.time_s, ref)
     assert by_run[EvalRun("post", "dwa", 0, "truth")].barn_metric is None
+
+
+def test_a_run_the_cluster_lost_is_one_error_not_a_traceback(cluster, monkeypatch):
+    from distributed import Client, Future
+    from distributed.client import FutureCancelledError
+
+    def lost(self, timeout=None):
+        raise FutureCancelledError(self.key, reason="already forgotten")
+
+    monkeypatch.setattr(Future, "result", lost)
+    runs = plan_runs(WORLDS[:1], CONFIGS, [0], "truth")
+    with Client(cluster) as client, pytest.raises(LasercalError, match="lost a run.*resumes"):
+        list(evaluate_runs(WORLDS, runs, CONFIGS, client=client))
 
 
 def test_success_radius_stops_the_clock_when_the_robot_first_comes_that_close():
