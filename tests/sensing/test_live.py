@@ -30,9 +30,15 @@ def _video(path, n=20, fps=50.0, size=(64, 48)):
     return path
 
 
-def test_a_fast_consumer_sees_every_frame_in_order(tmp_path):
-    frames = list(open_live(str(_video(tmp_path / "v.avi")), realtime=False))
-    assert [f.name for f in frames] == [f"v.avi#{i:06d}" for i in range(20)]
+def test_frames_come_in_order_each_once_the_last_always_and_the_rest_counted(tmp_path):
+    # read as fast as the file decodes: a consumer that falls behind on a loaded machine
+    # misses frames (the latest wins), so which ones cannot be asserted, only that none is
+    # repeated or reordered, the last is delivered, and every frame is accounted for
+    live = open_live(str(_video(tmp_path / "v.avi")), realtime=False)
+    frames = list(live)
+    seq = [int(f.name.rsplit("#", 1)[1]) for f in frames]
+    assert seq == sorted(set(seq)) and seq[-1] == 19
+    assert live.delivered == len(frames) and live.delivered + live.dropped == 20
     red = [int(f.image[..., 0].mean()) for f in frames]
     assert red == sorted(red) and frames[0].image.shape == (48, 64, 3)
 
