@@ -13,13 +13,8 @@ from lasercal.io.pointcloud import read_points_ply
 from tests.cli.test_navigate import _frames, rig_file  # noqa: F401 - the fixture is used
 
 
-@pytest.fixture(autouse=True)
-def _python_sigint():
-    """Python's own Ctrl-C handler for each test, whatever the runner was started with (a
-    background job starts with SIGINT ignored)."""
-    before = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, before)
+# Python's own Ctrl-C handler for each test (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("python_sigint")
 
 
 runner = CliRunner()

@@ -11,13 +11,8 @@ from lasercal.errors import InputImageError
 from lasercal.sensing.live import open_live
 
 
-@pytest.fixture(autouse=True)
-def _python_sigint():
-    """Python's own Ctrl-C handler for each test, whatever the runner was started with (a
-    background job starts with SIGINT ignored)."""
-    before = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, before)
+# Python's own Ctrl-C handler for each test (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("python_sigint")
 
 
 def _video(path, n=20, fps=50.0, size=(64, 48)):
@@ -71,7 +66,6 @@ def test_a_url_that_cannot_be_opened_is_named_as_given():
 
 
 def test_ctrl_c_inside_stop_on_interrupt_ends_the_frames_after_the_current_one(tmp_path):
-    import signal
 
     live = open_live(str(_video(tmp_path / "v.avi")), realtime=False)
     seen = []
@@ -88,7 +82,6 @@ def test_ctrl_c_inside_stop_on_interrupt_ends_the_frames_after_the_current_one(t
 
 
 def test_a_second_ctrl_c_interrupts_at_once(tmp_path):
-    import signal
 
     live = open_live(str(_video(tmp_path / "v.avi")), realtime=False)
     with pytest.raises(KeyboardInterrupt), live.stop_on_interrupt():
