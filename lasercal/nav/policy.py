@@ -165,6 +165,8 @@ class PolicyState:
         Consecutive frames with a missing stripe.
     arrived : bool
         The target was reached; the robot stays stopped.
+    sweep_turn : float
+        The turn the sweep guard imposed last frame (+1 left, -1 right, 0 none).
     """
 
     memory: MemoryState = field(default_factory=MemoryState)
