@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
 from typer.testing import CliRunner
 
 from lasercal.cli.main import app
@@ -14,6 +13,7 @@ from lasercal.nav.kinematics import body_velocity
 from tests._paths import CALIB_DATA
 from tests.cli._faults import kill_at
 from tests.io.test_bag_in import header, odometry_msg, typestore, write_bag
+from tests.io.test_bag_out import _read, _stamp_ns
 
 runner = CliRunner()
 SEQ = CALIB_DATA / "sequence"
@@ -172,19 +172,6 @@ def test_cmd_vel_and_pose_errors_are_one_line(policy_run, tmp_path):
 
 # ---- navigate --bag-out ----------------------------------------------------------------------
 
-def _read(path):
-    out, types = {}, {}
-    with AnyReader([path]) as reader:
-        for conn, t, raw in reader.messages():
-            out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
-            types[conn.topic] = conn.msgtype
-    return out, types
-
-
-def _ns(h):
-    return h.stamp.sec * 10**9 + h.stamp.nanosec
-
-
 def test_navigate_writes_a_bag_with_its_commands_and_decisions(policy_run, tmp_path):
     out_bag = tmp_path / "bags" / "nav.mcap"
     out_bag.parent.mkdir()
@@ -207,7 +194,7 @@ def test_navigate_writes_a_bag_with_its_commands_and_decisions(policy_run, tmp_p
     # stamped with the input bag's times: header stamps and log times alike
     for topic in ("/lasercal/points", "/lasercal/scan", "/cmd_vel", "/lasercal/decisions", "/tf"):
         assert [t for t, _ in msgs[topic]] == STAMPS_NS, topic
-    assert [_ns(m.header) for _, m in msgs["/lasercal/points"]] == STAMPS_NS
+    assert [_stamp_ns(m.header) for _, m in msgs["/lasercal/points"]] == STAMPS_NS
     assert msgs["/lasercal/map"][0][0] == STAMPS_NS[-1]
     # frame ids: poses from odometry are in REP-105's odom frame
     assert {m.header.frame_id for _, m in msgs["/lasercal/points"]} == {"camera_optical"}
