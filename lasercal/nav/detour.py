@@ -246,8 +246,7 @@ def detour(
         is blocked), or ``keep_heading`` steering to it; Table 1's quantities are kept.
     state : DetourState
     """
-    heads = {side: _free_heading(pts, bearing, side, robot_width_m, config)
-             for side in ("left", "right")}
+    heads = _free_headings(pts, bearing, robot_width_m, config)
     committed_before = state.side
     side, flips, why = _detour_side(raw, state, odom_pose, heads, bearing, config)
     base = raw.reason if raw.kind is not Decision.KEEP_HEADING else \
@@ -389,13 +388,17 @@ def _steer_away(decision: NavDecision, left: bool, right: bool,
 def _blocked_headings(pts: NDArray[np.float64], angles: NDArray[np.float64], length: float,
                       half: float | NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
     """Per heading (robot frame, rad): a point lies in the corridor of ``length``, ``half``."""
+    h = np.broadcast_to(np.asarray(half, dtype=np.float64), (len(pts),))
+    # a point beyond every corridor's far corner is in none (1e-9 m^2 above rounding), and the
+    # (points x headings) products below are the policy's largest arrays
+    near = pts[:, 0] ** 2 + pts[:, 1] ** 2 <= length ** 2 + h ** 2 + 1e-9
+    pts, h = pts[near], h[near]
     if len(pts) == 0:
         return np.zeros(len(angles), bool)
     ca, sa = np.cos(angles), np.sin(angles)
     along = pts[:, :1] * ca + pts[:, 1:] * sa                    # (M, A)
     lateral = np.abs(pts[:, 1:] * ca - pts[:, :1] * sa)
-    h = np.broadcast_to(np.asarray(half, dtype=np.float64), (len(pts),))[:, None]
-    return np.any((along >= 0) & (along <= length) & (lateral < h), axis=0)
+    return np.any((along >= 0) & (along <= length) & (lateral < h[:, None]), axis=0)
 
 
 def _swipe(pts: NDArray[np.float64], angle: float, robot_width_m: float,
@@ -405,15 +408,19 @@ def _swipe(pts: NDArray[np.float64], angle: float, robot_width_m: float,
     return bool(_blocked_headings(pts, np.array([angle]), config.swipe_length_m, half)[0])
 
 
-def _free_heading(pts: NDArray[np.float64], bearing: float, side: str, robot_width_m: float,
-                  config: DetourConfig) -> float | None:
-    """The free heading nearest the goal bearing on one side of it (robot frame), or None."""
+def _free_headings(pts: NDArray[np.float64], bearing: float, robot_width_m: float,
+                   config: DetourConfig) -> dict[str, float | None]:
+    """Per side, the free heading nearest the goal bearing on it (robot frame), or None."""
     n = int(np.pi / config.heading_step_rad)
-    sign = 1.0 if side == "left" else -1.0
-    cand = wrap_angle(bearing + sign * config.heading_step_rad * np.arange(n, dtype=np.float64))
-    blocked = _blocked_headings(pts, cand, config.lookahead_m, _half(robot_width_m, config, pts))
-    free = np.flatnonzero(~blocked)
-    return None if free.size == 0 else float(cand[free[0]])
+    steps = config.heading_step_rad * np.arange(n, dtype=np.float64)
+    cand = {"left": wrap_angle(bearing + steps), "right": wrap_angle(bearing - steps)}
+    blocked = _blocked_headings(pts, np.concatenate([cand["left"], cand["right"]]),
+                                config.lookahead_m, _half(robot_width_m, config, pts))
+    heads: dict[str, float | None] = {}
+    for side, b in (("left", blocked[:n]), ("right", blocked[n:])):
+        free = np.flatnonzero(~b)
+        heads[side] = None if free.size == 0 else float(cand[side][free[0]])
+    return heads
 
 
 def _half(robot_width_m: float, config: DetourConfig,
