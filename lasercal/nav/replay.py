@@ -59,7 +59,8 @@ class ReplayFrame:
     name : str
         The frame's file (or video frame) name.
     t : float
-        Time of the frame, seconds (index / fps).
+        Time of the frame, seconds: index / fps, or since the first frame by a live source's
+        capture times.
     n_stripe : int
         Stripe centres detected.
     n_points : int
@@ -287,7 +288,9 @@ def replay_sequence(
     local map, as ``lasercal reconstruct``) -> target -> :func:`decide` -> :func:`wheel_command`.
     The pose the frame was seen from, which places its obstacles and target in the policy's
     memory, is the recorded one when ``poses`` are given; without them the commands are
-    integrated with the kinematics (eq 19, corrected) at ``1 / fps`` per frame. The recorded
+    integrated with the kinematics (eq 19, corrected), each held until the next frame: by a
+    live source's capture times (:attr:`FrameInput.time_s`: frames it dropped while the
+    pipeline was busy lengthen the interval), else ``1 / fps`` per frame. The recorded
     robot did not necessarily follow these commands, so a dead-reckoned trajectory is what the
     policy would have driven, not where the camera was: on a real recording, give the poses.
 
@@ -315,13 +318,14 @@ def replay_sequence(
         number of frames, and the result holds no per-frame records. None: keep them in memory.
     on_frame : callable, optional
         ``on_frame(index, item, result, command, decision, pose)``, called once per replayed
-        frame after its records are out and before the next frame is taken from ``frames``:
+        frame, before the next frame is taken from ``frames``:
         ``index`` the frame's index among the replayed frames (the ``frame`` column of
         ``commands.csv``), ``item`` its :class:`FrameInput`, ``result`` the
         :class:`lasercal.sensing.pipeline.FrameResult`, ``command`` the :class:`WheelCommand`,
         ``decision`` the :class:`NavDecision`, ``pose`` the robot pose ``(x, y, theta)`` the
-        frame was seen from (before its command; the recorded one with ``poses``), frame W. An
-        exception it raises ends the replay (the streamed files are removed).
+        frame was seen from (before its command; the recorded one with ``poses``), frame W. A
+        dead-reckoned frame's records are out once the next frame has come (the interval its
+        command held). An exception it raises ends the replay (the streamed files are removed).
 
     Returns
     -------
@@ -343,26 +347,27 @@ def replay_sequence(
     pipe = FramePipeline(rig, preset=preset, orientation=orientation, color=color,
                          crop_to_plane=crop_to_plane)
     run = _Run(rig, policy=policy, control=control, drive=drive, target=target,
-               keep=out_dir is None, recorded=poses is not None)
+               keep=out_dir is None, recorded=poses is not None, fps=fps)
     sink = (ReplayWriter(out_dir, poses_recorded=poses is not None) if out_dir is not None
             else None)
     with ExitStack() as stack:
         if sink is not None:
             stack.enter_context(sink)
+        run.sink = sink
         for k, item in enumerate(frames):
             if item.image is None:
                 run.skipped.append((item.name, item.error or "unreadable"))
                 continue
             if poses is not None:
                 run.pose = _recorded_pose(poses, k, item.name, poses_source)
+            run.drive_until(item.time_s)
             i, pose = run.n_frames, tuple(float(v) for v in run.pose)
             result = pipe(item.image, off=item.off, frame=i, name=item.name)
-            record = run.step(item, result, fps)
-            if sink is not None:
-                sink.add_frame(i, record, run.pose, result.tri)
+            record = run.step(item, result)
             if on_frame is not None:
                 on_frame(i, item, result, record.command, record.decision,
                          (pose[0], pose[1], pose[2]))
+        run.drive_until(None)
     pipe.finish()
     return run.result(pipe.color, None if out_dir is None else Path(out_dir))
 
@@ -375,20 +380,34 @@ def _recorded_pose(poses: Poses, k: int, name: str, source: str) -> NDArray[np.f
                             "every frame it replays with its recorded pose") from None
 
 
+class _Pending(NamedTuple):
+    """A dead-reckoned frame whose command is still being driven (until the next frame)."""
+
+    number: int
+    record: ReplayFrame
+    tri: Triangulated
+    pose: NDArray[np.float64]
+    time_s: float | None
+
+
 class _Run:
     """The replay's state over frames: policy state, robot pose, counts, records."""
 
     def __init__(self, rig: Rig, *, policy: PolicyConfig | None, control: ControlConfig | None,
                  drive: DriveSpec | None, target: TargetConfig | None, keep: bool,
-                 recorded: bool = False) -> None:
-        self.rig = rig
+                 recorded: bool = False, fps: float = 30.0) -> None:
+        self.rig, self.fps = rig, fps
+        self.period_s = 1.0 / fps          # the interval a command holds, the latest seen
         self.policy = PolicyConfig() if policy is None else policy
         self.control = ControlConfig() if control is None else control
         self.drive = DriveSpec() if drive is None else drive
         self.target = TargetConfig() if target is None else target
         self.state, self.pose = PolicyState(), np.zeros(3)
         self.recorded = recorded           # the caller sets self.pose before each step
+        self.sink: ReplayWriter | None = None
         self.n_frames = 0
+        self.t0: float | None = None
+        self.pending: _Pending | None = None
         self.counts: dict[str, int] = {}
         self.trail = PoseTrail()
         self.skipped: list[tuple[str, str]] = []
@@ -402,10 +421,11 @@ class _Run:
         self.obstacle_points: list[NDArray[np.float64]] = []
         self.points = PointCollector()
 
-    def step(self, item: FrameInput, result: FrameResult, fps: float) -> ReplayFrame:
-        """Decide on one frame's map and target, command, and dead-reckon one frame period.
+    def step(self, item: FrameInput, result: FrameResult) -> ReplayFrame:
+        """Decide on one frame's map and target and command; record it.
 
-        With recorded poses ``self.pose`` is the frame's and stays so.
+        With recorded poses ``self.pose`` is the frame's and the frame is recorded now; dead
+        reckoning records it when :meth:`drive_until` knows where its command led.
         """
         assert item.image is not None, "skipped frames have no step"
         det, tri, fm = result
@@ -416,20 +436,50 @@ class _Run:
         cmd = wheel_command(dec, config=self.policy, control=self.control)
         world = robot_to_world_xy(self.pose, fm.points_robot[~fm.point_floor, :2])
         self.obstacles.add(np.column_stack([world, np.zeros(len(world))]))
-        if not self.recorded:
-            self.pose = integrate_pose(self.pose, cmd.omega_l, cmd.omega_r, 1.0 / fps,
-                                       drive=self.drive)
-        record = ReplayFrame(item.name, self.n_frames / fps, len(det.uv), int(tri.valid.sum()),
+        if item.time_s is not None and self.t0 is None:
+            self.t0 = item.time_s
+        t = self.n_frames / self.fps if item.time_s is None or self.t0 is None else (
+            item.time_s - self.t0)
+        record = ReplayFrame(item.name, t, len(det.uv), int(tri.valid.sum()),
                              tuple(o.to_dict() for o in fm.obstacles), dec, cmd, goal)
         self.n_frames += 1
         self.counts[dec.kind.value] = self.counts.get(dec.kind.value, 0) + 1
-        self.trail.add(self.pose, dec.kind.value)
         if self.keep:
             self.frames.append(record)
-            self.poses.append(self.pose)
             self.obstacle_points.append(world)
             self.points.add(tri)
+        if self.recorded:
+            self._add(self.n_frames - 1, record, tri, self.pose)
+        else:
+            self.pending = _Pending(self.n_frames - 1, record, tri, self.pose, item.time_s)
         return record
+
+    def drive_until(self, time_s: float | None) -> None:
+        """Dead reckoning: drive the last frame's command until ``time_s`` (None: the end).
+
+        A command holds until the next frame comes: a live source's capture times give that
+        interval, frames it dropped included; without them frames are ``1 / fps`` apart. The
+        last command holds as long as the interval before it.
+        """
+        p = self.pending
+        if p is None:
+            return
+        dt = self.period_s
+        if time_s is not None and p.time_s is not None and time_s > p.time_s:
+            dt = self.period_s = time_s - p.time_s
+        cmd = p.record.command
+        self.pose = integrate_pose(p.pose, cmd.omega_l, cmd.omega_r, dt, drive=self.drive)
+        self.pending = None
+        self._add(p.number, p.record, p.tri, self.pose)
+
+    def _add(self, i: int, record: ReplayFrame, tri: Triangulated,
+             pose: NDArray[np.float64]) -> None:
+        """Frame ``i``'s pose (after its command, or recorded) on the path and in the files."""
+        self.trail.add(pose, record.decision.kind.value)
+        if self.keep:
+            self.poses.append(pose)
+        if self.sink is not None:
+            self.sink.add_frame(i, record, pose, tri)
 
     def result(self, laser_color: ColorChoice | None, out_dir: Path | None) -> ReplayResult:
         kept = None

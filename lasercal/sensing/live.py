@@ -120,7 +120,7 @@ class LiveFrames:
                 self.dropped += seq - last - 1
                 last = seq
                 self.delivered += 1
-                yield FrameInput(f"{self.name}#{seq:06d}", image)
+                yield FrameInput(f"{self.name}#{seq:06d}", image, time_s=self.last_time_s)
         finally:
             self.close()
 

@@ -101,12 +101,17 @@ class ReconstructConfig:
 
 @dataclass(frozen=True, eq=False)
 class FrameInput:
-    """One input frame: its name, laser-on image, optional laser-off twin, or why it failed."""
+    """One input frame: its name, laser-on image, optional laser-off twin, or why it failed.
+
+    ``time_s`` is when a live source captured it (seconds, any fixed origin), None for a file
+    or a recording, whose frames are ``1 / fps`` apart.
+    """
 
     name: str
     image: NDArray[np.uint8] | None
     off: NDArray[np.uint8] | None = None
     error: str | None = None
+    time_s: float | None = None
 
 
 @dataclass(frozen=True)

@@ -83,6 +83,34 @@ def test_ctrl_c_ends_a_live_run_with_its_outputs_whole(tmp_path, rig_file, monke
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def test_navigate_from_a_device_dead_reckons_over_the_frames_it_dropped(
+        tmp_path, rig_file, monkeypatch):  # noqa: F811
+    import time
+
+    from lasercal.sensing.pipeline import FramePipeline
+
+    video = _video(tmp_path, n=12, fps=10.0)
+    call = FramePipeline.__call__
+
+    def slow(self, *args, **kwargs):     # a pipeline slower than the camera: frames are dropped
+        time.sleep(0.25)
+        return call(self, *args, **kwargs)
+
+    monkeypatch.setattr(FramePipeline, "__call__", slow)
+    out = tmp_path / "nav"
+    res = runner.invoke(app, ["navigate", "--device", str(video), "--calib", str(rig_file),
+                              "--fps", "10", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["live"]["frames_dropped"] > 0
+    rows = [line.split(",") for line in (out / "commands.csv").read_text().splitlines()[1:]]
+    seq = [int(r[1].strip('"').split("#")[1]) for r in rows]
+    t = [float(r[2]) for r in rows]
+    assert seq[-1] - seq[0] > len(seq) - 1           # frames were skipped between those kept
+    # the frames' times are their capture times, 0.1 s a frame of the camera's: the commands
+    # hold over the dropped frames too
+    assert t[-1] == pytest.approx((seq[-1] - seq[0]) / 10.0, abs=0.15)
+
+
 @pytest.mark.parametrize("device", ["/dev/video97", "97"])
 def test_a_device_that_cannot_be_opened_is_one_line(tmp_path, rig_file, device):  # noqa: F811
     res = runner.invoke(app, ["navigate", "--device", device, "--calib", str(rig_file), "-o",

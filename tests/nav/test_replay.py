@@ -68,3 +68,22 @@ def test_an_interrupted_replay_leaves_no_file(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         replay_sequence(_frames(), RIG, out_dir=tmp_path / "nav", on_frame=stop)
     assert list((tmp_path / "nav").iterdir()) == []
+
+
+def test_a_live_sources_capture_times_set_how_long_each_command_holds():
+    frames = [f for f in _frames() if f.image is not None]
+    timed = [FrameInput(f.name, f.image, f.off, time_s=100.0 + k / 30) for k, f in
+             enumerate(frames)]
+    np.testing.assert_allclose(replay_sequence(timed, RIG).poses,
+                               replay_sequence(frames, RIG).poses, atol=1e-12)
+    # a camera delivering every other frame (the pipeline too slow for the rest): each command
+    # holds two periods, as a 15 Hz recording's; counted at 1 / fps the path would be too short
+    dropped = timed[::2]
+    held = replay_sequence(dropped, RIG, fps=30.0)
+    np.testing.assert_allclose(held.poses, replay_sequence(frames[::2], RIG, fps=15.0).poses,
+                               atol=1e-12)
+    assert [f.t for f in held.frames] == pytest.approx([k * 2 / 30 for k in range(6)])
+    naive = replay_sequence(frames[::2], RIG, fps=30.0).poses
+    travel = np.hypot(*(held.poses[-1, :2] - held.poses[0, :2]))
+    assert travel > 0.05
+    assert np.hypot(*(naive[-1, :2] - naive[0, :2])) == pytest.approx(travel / 2, rel=0.05)
