@@ -27,9 +27,10 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from typer.core import TyperCommand, TyperGroup, TyperOption
 
-__all__ = ["console", "die", "emit_json", "err_console", "handle_errors", "progress",
-           "report_warnings"]
+__all__ = ["Command", "Group", "console", "die", "emit_json", "err_console", "handle_errors",
+           "progress", "report_warnings"]
 
 T = TypeVar("T")
 P = ParamSpec("P")
@@ -37,6 +38,28 @@ P = ParamSpec("P")
 console = Console(markup=False)  # stdout carries user text (paths, names): printed as it is
 err_console = Console(stderr=True)
 _log = logging.getLogger(__name__)
+
+
+class Command(TyperCommand):
+    """A command whose ``--help`` shows no value placeholder, as its other flags show none."""
+
+    def get_help_option(self, ctx: Any) -> TyperOption | None:  # typer's vendored click Context
+        """The ``--help`` option, without typer's ``<bool>`` type column."""
+        return _bare(super().get_help_option(ctx))
+
+
+class Group(TyperGroup):
+    """A command group whose ``--help`` shows no value placeholder (:class:`Command`)."""
+
+    def get_help_option(self, ctx: Any) -> TyperOption | None:  # typer's vendored click Context
+        """The ``--help`` option, without typer's ``<bool>`` type column."""
+        return _bare(super().get_help_option(ctx))
+
+
+def _bare(option: TyperOption | None) -> TyperOption | None:
+    if option is not None:
+        option.metavar = ""
+    return option
 
 
 def die(err: BaseException | str, code: int = 2) -> NoReturn:

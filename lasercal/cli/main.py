@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from lasercal import __version__
-from lasercal.cli._common import handle_errors
+from lasercal.cli._common import Command, Group, handle_errors
 from lasercal.cli.calibrate import calibrate
 from lasercal.cli.compare import compare
 from lasercal.cli.demo import demo
@@ -23,6 +23,7 @@ __all__ = ["app", "main"]
 
 app = typer.Typer(
     name="lasercal",
+    cls=Group,
     help="One camera and one line laser as a calibrated 3-D obstacle sensor for mobile robots.",
     no_args_is_help=True,
     add_completion=False,
@@ -54,7 +55,7 @@ def _root(
 
 for _command in (demo, calibrate, compare, detect, reconstruct, navigate, simulate, evaluate,
                  render):
-    app.command()(handle_errors(_command))
+    app.command(cls=Command)(handle_errors(_command))
 app.add_typer(world_app)
 
 

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from lasercal.cli._common import handle_errors
+from lasercal.cli._common import Command, Group, handle_errors
 from lasercal.cli._options import JsonOption, QuietOption
 from lasercal.errors import ConfigError
 
@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 __all__ = ["world_app"]
 
-world_app = typer.Typer(name="world", no_args_is_help=True,
+world_app = typer.Typer(name="world", no_args_is_help=True, cls=Group,
                         help="World files: import Gazebo worlds.")
 
 
@@ -92,7 +92,7 @@ def import_world(
                       f"{len(w.reference_path)} points", soft_wrap=True)
 
 
-world_app.command("import")(handle_errors(import_world))
+world_app.command("import", cls=Command)(handle_errors(import_world))
 
 
 def _numbers(text: str, size: int, option: str) -> tuple[float, ...]:

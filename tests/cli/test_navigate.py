@@ -186,8 +186,8 @@ def test_shared_options_are_one_definition():
         res = runner.invoke(make_app(), [name, "--help"], env={"COLUMNS": "200"})
         assert res.exit_code == 0
         lines = [ln for ln in res.stdout.splitlines() if any(
-            f in ln for f in ("--crop", "--quiet", "--json"))]
-        assert len(lines) == 3 and not any("<bool>" in ln for ln in lines)
+            f in ln for f in ("--crop", "--quiet", "--json", "--help "))]
+        assert len(lines) == 4 and not any("<bool>" in ln for ln in lines)
         assert "--orientation" in res.stdout and "--twin-on" in res.stdout
 
 
