@@ -118,6 +118,9 @@ def instrument():
     for name in ("robot_collides", "footprint_collides"):   # whichever the code has
         if hasattr(loop, name):
             setattr(loop, name, timed("collision", getattr(loop, name)))
+    checker = getattr(sys.modules["lasercal.sim.collision"], "FootprintChecker", None)
+    if checker is not None:  # the per-run checker of newer code
+        checker.__call__ = timed("collision", checker.__call__)
 
 
 def barn_world(n):

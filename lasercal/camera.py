@@ -12,6 +12,7 @@ integer pixel centres, so the top-left pixel's centre is (0, 0). See ``docs/conv
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,6 +25,7 @@ __all__ = ["DISTORTION_LENGTHS", "Camera"]
 #: rational with thin prism (12). The 14-term tilted model is not supported.
 DISTORTION_LENGTHS = (5, 8, 12)
 _LENS_MODELS = ("pinhole", "fisheye")
+_NO_OVERFLOW = 1e150  # normalised coordinates below this: no product in _distort overflows
 
 
 def _as_points(a: ArrayLike, name: str, dim: int) -> NDArray[np.float64]:
@@ -214,17 +216,32 @@ class Camera:
         """
         p = _as_points(p_cam, "p_cam", 3)
         valid = p[:, 2] > 0
+        if valid.all():
+            return self._project(p), valid
         uv = np.full((p.shape[0], 2), np.nan)
         uv[valid] = self._project(p[valid])
         return uv, valid
 
+    @cached_property
+    def _no_distortion(self) -> bool:
+        """A pinhole lens whose coefficients are all +0.0: OpenCV's model is the identity."""
+        return (self.lens_model == "pinhole" and not np.any(self.dist)
+                and not np.any(np.signbit(self.dist)))
+
     def _project(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
         xy = p[:, :2] / p[:, 2:3]
-        if self.lens_model == "fisheye":
+        if self._no_distortion and xy.size and np.abs(xy).max() < _NO_OVERFLOW:
+            # _distort with all coefficients +0.0 adds only +0.0 terms to x and y (no product
+            # overflows below _NO_OVERFLOW): the same numbers, -0.0 turned +0.0 as there
+            xd = xy + 0.0
+        elif self.lens_model == "fisheye":
             xd = _distort_fisheye(xy, self.dist)
         else:
             xd = _distort(xy, self.dist)[0]
-        return np.column_stack([self.fx * xd[:, 0] + self.cx, self.fy * xd[:, 1] + self.cy])
+        uv = np.empty((xd.shape[0], 2))
+        uv[:, 0] = self.fx * xd[:, 0] + self.cx
+        uv[:, 1] = self.fy * xd[:, 1] + self.cy
+        return uv
 
     def undistort(self, uv: ArrayLike, *, iterations: int = 20) -> NDArray[np.float64]:
         """Undistorted normalised coordinates of pixels (the inverse of :meth:`distort`).

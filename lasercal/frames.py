@@ -230,7 +230,12 @@ def robot_to_world_xy(pose: ArrayLike, xy_robot: ArrayLike) -> NDArray[np.float6
     x, y, theta = np.asarray(pose, dtype=np.float64)[:3]
     p = np.atleast_2d(np.asarray(xy_robot, dtype=np.float64))
     c, s = np.cos(theta), np.sin(theta)
-    return np.column_stack([x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]])
+    # one point: numpy scalars, the same arithmetic with less overhead
+    px, py = (p[0, 0], p[0, 1]) if len(p) == 1 else (p[:, 0], p[:, 1])
+    out = np.empty((len(p), 2))
+    out[:, 0] = x + c * px - s * py
+    out[:, 1] = y + s * px + c * py
+    return out
 
 
 def world_to_robot_xy(pose: ArrayLike, xy_world: ArrayLike) -> NDArray[np.float64]:
@@ -257,4 +262,8 @@ def world_to_robot_xy(pose: ArrayLike, xy_world: ArrayLike) -> NDArray[np.float6
     x, y, theta = np.asarray(pose, dtype=np.float64)[:3]
     d = np.atleast_2d(np.asarray(xy_world, dtype=np.float64)) - (x, y)
     c, s = np.cos(theta), np.sin(theta)
-    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+    dx, dy = (d[0, 0], d[0, 1]) if len(d) == 1 else (d[:, 0], d[:, 1])  # as robot_to_world_xy
+    out = np.empty((len(d), 2))
+    out[:, 0] = c * dx + s * dy
+    out[:, 1] = -s * dx + c * dy
+    return out

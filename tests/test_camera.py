@@ -113,3 +113,23 @@ def test_fisheye_pixels_beyond_the_fold_have_no_ray():
     rays = cam.rays([[7.5, 7.5], [400.0, 300.0]])
     assert np.all(np.isnan(rays[0, :2]))
     np.testing.assert_allclose(cam.project(rays[1:]), [[400.0, 300.0]], atol=1e-9)
+
+
+def test_projection_without_distortion_is_the_full_model_to_the_bit():
+    # the zero-coefficient shortcut must give OpenCV's model's numbers, signed zeros included
+    from lasercal.camera import _distort
+
+    cam = Camera.ideal(320, 240, 300.0)
+    rng = np.random.default_rng(0)
+    p = np.vstack([rng.uniform(-3, 3, (500, 3)) + [0, 0, 3.1],
+                   [[0.0, 0.0, 1.0], [-0.0, -0.0, 2.0], [-0.0, 0.5, 1.0], [1e-300, -1e-300, 1.0]]])
+    uv, valid = cam.project_masked(p)
+    xy = p[:, :2] / p[:, 2:3]
+    xd = _distort(xy, cam.dist)[0]
+    expected = np.column_stack([cam.fx * xd[:, 0] + cam.cx, cam.fy * xd[:, 1] + cam.cy])
+    assert valid.all()
+    np.testing.assert_array_equal(uv, expected)
+    assert np.array_equal(np.signbit(uv), np.signbit(expected))
+    # a coefficient of -0.0 is not all +0.0: the full model runs (and agrees)
+    neg = Camera.ideal(320, 240, 300.0, dist=[-0.0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(neg.project(p), uv)

@@ -1,6 +1,13 @@
 import numpy as np
 
-from lasercal.frames import Mount, T_world_robot, apply_transform, invert_transform
+from lasercal.frames import (
+    Mount,
+    T_world_robot,
+    apply_transform,
+    invert_transform,
+    robot_to_world_xy,
+    world_to_robot_xy,
+)
 
 
 def test_level_mount_matches_paper_notes_formula():
@@ -33,3 +40,15 @@ def test_world_robot_transform_and_inverse():
     T = T_world_robot(1.0, 2.0, np.pi / 2)
     assert np.allclose(apply_transform(T, [[1.0, 0, 0]]), [[1.0, 3.0, 0]])  # forward is +y
     assert np.allclose(invert_transform(T) @ T, np.eye(4))
+
+
+def test_one_point_maps_as_the_same_point_among_many():
+    # one point takes a shortcut (numpy scalars): the numbers must be those of the array path
+    rng = np.random.default_rng(3)
+    pts = np.vstack([rng.normal(size=(200, 2)) * 4, [[-0.0, 0.0], [1e-300, -1e300]]])
+    for pose in rng.normal(size=(20, 3)) * [3.0, 3.0, 4.0]:
+        for f in (world_to_robot_xy, robot_to_world_xy):
+            many = f(pose, pts)
+            one = np.vstack([f(pose, p) for p in pts])
+            np.testing.assert_array_equal(one, many)
+            assert np.array_equal(np.signbit(one), np.signbit(many))

@@ -75,6 +75,8 @@ def body_velocity(
     """
     wl = np.asarray(omega_l, dtype=np.float64)
     wr = np.asarray(omega_r, dtype=np.float64)
+    if wl.ndim == 0 and wr.ndim == 0:  # numpy scalars: the same numbers, sooner than 0-d arrays
+        wl, wr = wl[()], wr[()]
     b, s = drive.wheel_radius_m, drive.half_axle_m
     return b * (wr + wl) / 2.0, b * (wr - wl) / (2.0 * s)
 
@@ -121,11 +123,12 @@ def integrate_pose(
     [0.2, 0.0, 0.0]
     """
     p = np.asarray(pose, dtype=np.float64).ravel()
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
+    if p.shape != (3,) or not np.isfinite(p).all():
         raise ConfigError(f"pose: expected (x, y, theta) finite, got {pose!r}")
     if not dt >= 0:
         raise ConfigError(f"dt: expected >= 0 seconds, got {dt}")
-    v, w = (float(a) for a in body_velocity(omega_l, omega_r, drive=drive))
+    v_m_s, w_rad_s = body_velocity(omega_l, omega_r, drive=drive)
+    v, w = float(v_m_s), float(w_rad_s)
     x, y, th = p
     dth = w * dt
     if abs(dth) < 1e-9:

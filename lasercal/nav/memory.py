@@ -19,6 +19,7 @@ frame but not from the floor. So the policy keeps:
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,6 +30,8 @@ from lasercal.sensing.localmap import FrameMap
 
 __all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "points_in_robot", "target_in_robot",
            "update_memory"]
+
+_PACK = 2**31  # cell indices below this pack into one int64 (_first_per_cell)
 
 
 @dataclass(frozen=True)
@@ -138,59 +141,89 @@ def update_memory(
     pose = np.asarray(odom_pose, dtype=np.float64).ravel()
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
         raise ConfigError(f"odom_pose: expected (x, y, theta) finite, got {odom_pose!r}")
-    if state.heading_odom is None:
-        state = replace(state, heading_odom=float(pose[2]))
-    state = _remember_target(state, target_robot, pose)
-    goal = target_in_robot(state, pose)
-    return _remember_obstacles(state, frame_map, pose, goal, robot_width_m=robot_width_m,
-                               target_exclusion_m=target_exclusion_m, config=config)
+    heading = float(pose[2]) if state.heading_odom is None else state.heading_odom
+    target_odom = _remember_target(state.target_odom, target_robot, pose)
+    goal = None if target_odom is None else _to_robot(target_odom, pose)
+    return replace(state, heading_odom=heading, target_odom=target_odom,
+                   **_remember_obstacles(state, frame_map, pose, goal, robot_width_m=robot_width_m,
+                                         target_exclusion_m=target_exclusion_m, config=config))
 
 
 def _remember_target(
-    state: MemoryState, target_robot: ArrayLike | None, pose: NDArray[np.float64]
-) -> MemoryState:
+    target_odom: tuple[float, float] | None, target_robot: ArrayLike | None,
+    pose: NDArray[np.float64],
+) -> tuple[float, float] | None:
+    """The target in the odometry frame: this frame's sighting, else the remembered one."""
     if target_robot is None:
-        return state
+        return target_odom
     t = np.asarray(target_robot, dtype=np.float64).ravel()
-    if t.shape != (2,) or not np.all(np.isfinite(t)):
+    if t.shape != (2,) or not np.isfinite(t).all():
         raise ConfigError(f"target_robot: expected (x, y) finite or None, got {target_robot!r}")
     xy = robot_to_world_xy(pose, t)[0]
-    return replace(state, target_odom=(float(xy[0]), float(xy[1])))
+    return float(xy[0]), float(xy[1])
+
+
+def _to_robot(xy_odom: tuple[float, float], odom_pose: ArrayLike) -> tuple[float, float]:
+    """A point of the odometry frame in the robot frame."""
+    xy = world_to_robot_xy(odom_pose, xy_odom)[0]
+    return float(xy[0]), float(xy[1])
 
 
 def _remember_obstacles(
     state: MemoryState, frame_map: FrameMap | None, pose: NDArray[np.float64],
     goal: tuple[float, float] | None, *, robot_width_m: float, target_exclusion_m: float,
     config: MemoryConfig,
-) -> MemoryState:
+) -> dict[str, Any]:
+    """The obstacle memory's fields of :class:`MemoryState` after this frame."""
     travel = state.travel_m
     if state.last_pose is not None:   # odometry drift grows with the motion, not the time
         last = np.asarray(state.last_pose)
-        travel += float(np.hypot(*(pose[:2] - last[:2])) + robot_width_m / 2 * abs(
+        travel += float(np.hypot(pose[0] - last[0], pose[1] - last[1]) + robot_width_m / 2 * abs(
             wrap_angle(pose[2] - last[2])))
     xy, age, seen = state.xy, state.age + 1, state.seen_travel_m
     keep = (age < config.frames) & (travel - seen < config.travel_m) & (
         np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1]) < config.range_m)
-    xy, age, seen = xy[keep], age[keep], seen[keep]
+    if not keep.all():
+        xy, age, seen = xy[keep], age[keep], seen[keep]
     view = state.view_rad
     if frame_map is not None and len(frame_map.scan_bearing_rad):
         b = np.asarray(frame_map.scan_bearing_rad, float)
         view = (float(b.min()), float(b.max()))
     if frame_map is not None:
         new = _scan_obstacles(frame_map, config.stride)
-        if goal is not None:  # the target post is no obstacle
+        if goal is not None and len(new):  # the target post is no obstacle
             new = new[np.hypot(new[:, 0] - goal[0], new[:, 1] - goal[1]) > target_exclusion_m]
-        new = robot_to_world_xy(pose, new)
-        xy = np.concatenate([new, xy])
-        age = np.concatenate([np.zeros(len(new), np.int_), age])
-        seen = np.concatenate([np.full(len(new), travel), seen])
+        if len(new):
+            new = robot_to_world_xy(pose, new)
+            xy = np.concatenate([new, xy])
+            age = np.concatenate([np.zeros(len(new), np.int_), age])
+            seen = np.concatenate([np.full(len(new), travel), seen])
     if config.cell_m > 0 and len(xy):  # one point per cell, the freshest (first)
-        _, first = np.unique(np.floor(xy / config.cell_m).astype(np.int64), axis=0,
-                             return_index=True)
-        first.sort()
+        first = _first_per_cell(np.floor(xy / config.cell_m).astype(np.int64))
         xy, age, seen = xy[first], age[first], seen[first]
-    return replace(state, xy=xy, age=age, seen_travel_m=seen, view_rad=view, travel_m=travel,
-                   last_pose=(float(pose[0]), float(pose[1]), float(pose[2])))
+    return {"xy": xy, "age": age, "seen_travel_m": seen, "view_rad": view, "travel_m": travel,
+            "last_pose": (float(pose[0]), float(pose[1]), float(pose[2]))}
+
+
+def _first_per_cell(cell: NDArray[np.int64]) -> NDArray[np.intp]:
+    """Index of the first row of each distinct row of ``cell`` (M, 2), M >= 1, increasing.
+
+    The two cell indices packed into one integer, which is one-to-one while both are below
+    ``2**31`` in magnitude; ``np.unique`` of the rows otherwise (same result, slower).
+    """
+    if not (-_PACK < cell.min() and cell.max() < _PACK):  # (np.abs overflows at int64's min)
+        _, first = np.unique(cell, axis=0, return_index=True)
+        first.sort()
+        return first
+    key = cell[:, 0] * (2 * _PACK) + cell[:, 1]
+    order = np.argsort(key, kind="stable")  # np.unique's own: each cell's first comes first
+    k = key[order]
+    head = np.empty(k.size, dtype=bool)
+    head[0] = True
+    np.not_equal(k[1:], k[:-1], out=head[1:])
+    first = order[head]
+    first.sort()
+    return first
 
 
 def _scan_obstacles(frame_map: FrameMap, stride: int) -> NDArray[np.float64]:
@@ -199,7 +232,10 @@ def _scan_obstacles(frame_map: FrameMap, stride: int) -> NDArray[np.float64]:
     idx = np.flatnonzero(obst)[::max(1, stride)]
     r = np.asarray(frame_map.scan_range_m, float)[idx]
     b = np.asarray(frame_map.scan_bearing_rad, float)[idx]
-    return np.column_stack([r * np.cos(b), r * np.sin(b)])
+    out = np.empty((len(idx), 2))
+    out[:, 0] = r * np.cos(b)
+    out[:, 1] = r * np.sin(b)
+    return out
 
 
 def target_in_robot(state: MemoryState, odom_pose: ArrayLike) -> tuple[float, float] | None:
@@ -217,8 +253,7 @@ def target_in_robot(state: MemoryState, odom_pose: ArrayLike) -> tuple[float, fl
     """
     if state.target_odom is None:
         return None
-    xy = world_to_robot_xy(odom_pose, state.target_odom)[0]
-    return float(xy[0]), float(xy[1])
+    return _to_robot(state.target_odom, odom_pose)
 
 
 def points_in_robot(

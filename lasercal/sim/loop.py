@@ -44,7 +44,7 @@ from lasercal.nav.reference import DWAConfig, dwa_command, remember_points
 from lasercal.nav.target import TargetConfig
 from lasercal.rig import Rig
 from lasercal.scene import RobotSpec, World
-from lasercal.sim.collision import footprint_collides
+from lasercal.sim.collision import FootprintChecker, footprint_collides
 from lasercal.sim.render.config import RenderConfig
 from lasercal.sim.sensors import PipelineSensor, SensorReading, TruthSensor
 
@@ -295,8 +295,10 @@ def scaled_camera(camera: Camera, scale: float) -> Camera:
     K[1, 1] *= scale
     K[0, 2] = (K[0, 2] + 0.5) * scale - 0.5
     K[1, 2] = (K[1, 2] + 0.5) * scale - 0.5
+    # distortion acts on normalised coordinates, so the coefficients (and the model) carry over
     return Camera(K=K, dist=camera.dist, width=max(1, round(camera.width * scale)),
-                  height=max(1, round(camera.height * scale)), name=camera.name)
+                  height=max(1, round(camera.height * scale)), name=camera.name,
+                  lens_model=camera.lens_model)
 
 
 class _Stages:
@@ -447,6 +449,7 @@ def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, 
     cmds, names, reasons, step_stages, n_obs, frames = [], [], [], [], [], []
     events = [SimEvent(0.0, "start", {"pose": [round(float(v), 4) for v in pose]})]
     stages, seen = _Stages(hold=5), False
+    collides = FootprintChecker(world, robot)
     outcome = "timeout"
     for i in range(int(np.ceil(config.time_limit_s * config.rate_hz))):
         t = (i + 1) * dt
@@ -473,7 +476,7 @@ def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, 
         ev = stages.update(t - dt, stage, reason)
         if ev is not None:
             events.append(ev)
-        end = _end_event(world, pose, t, name, config)
+        end = _end_event(world, pose, t, name, config, collides)
         if end is not None:
             events.append(end)
             outcome = end.kind
@@ -488,9 +491,9 @@ def _run(world: World, sensor: TruthSensor | PipelineSensor, planner: _Planner, 
                      frames=tuple(frames), world=world)
 
 
-def _end_event(world: World, pose: NDArray, t: float, name: str,
-               config: SimConfig) -> SimEvent | None:
-    hit = footprint_collides(world, pose, world.robot)
+def _end_event(world: World, pose: NDArray, t: float, name: str, config: SimConfig,
+               collides: FootprintChecker) -> SimEvent | None:
+    hit = collides(pose)
     xy = [round(float(pose[0]), 3), round(float(pose[1]), 3)]
     if hit is not None:
         return SimEvent(t, "collision", {"with": hit, "pose": xy})

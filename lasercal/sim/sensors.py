@@ -20,10 +20,13 @@ from lasercal.nav.target import TargetConfig, detect_target
 from lasercal.rig import Rig
 from lasercal.scene import World
 from lasercal.sensing.localmap import FrameMap
+from lasercal.sensing.triangulate import Triangulated
 from lasercal.sim.render import RayCaster
 from lasercal.sim.render.config import RenderConfig
 
 __all__ = ["PipelineSensor", "SensorReading", "TruthSensor"]
+
+_FAR = 1e300  # metres: a ray parameter (of a unit ray) or a coordinate far below overflow
 
 
 @dataclass(frozen=True)
@@ -82,49 +85,62 @@ class TruthSensor:
         self._cast = RayCaster(world)
         self._cast_past_target = RayCaster(replace(world, target=None))  # the target's own check
         self._T_robot_cam = rig.mount.T_robot_cam
+        self._size = (cam.width, cam.height)
 
     def __call__(self, pose: NDArray, rng: np.random.Generator) -> SensorReading:
         """The reading at the robot's true pose ``(x, y, theta)``, frame W (``rng`` unused)."""
-        from lasercal.sensing.triangulate import Triangulated
-
         T_wc = T_world_robot(*pose) @ self._T_robot_cam
         T_cw = np.linalg.inv(T_wc)
-        o = np.broadcast_to(apply_transform(T_wc, self.emitter[None])[0], self.dirs.shape)
+        o = apply_transform(T_wc, self.emitter[None])[0]
         d = self.dirs @ T_wc[:3, :3].T
-        p_w = o + self._cast(o[0], d)[:, None] * d
-        ok = np.all(np.isfinite(p_w), axis=1)
-        p_w = p_w[ok]
+        p_w = _hits(o, self._cast(o, d), d)
         cam_w = T_wc[:3, 3]
         to_p = p_w - cam_w
-        dist = np.linalg.norm(to_p, axis=1)
+        dist = _norm_rows(to_p)
         # a hit beyond the point is no occluder: the cast need not reach past it
         seen = self._cast(cam_w, to_p / dist[:, None], max_t=dist) >= dist - 1e-4
-        p_c = apply_transform(T_cw, p_w[seen])
+        p_c = apply_transform(T_cw, p_w if seen.all() else p_w[seen])
         uv, front = self.rig.camera.project_masked(p_c)
-        cam = self.rig.camera
-        inside = front & (uv[:, 1] >= -0.5) & (uv[:, 1] <= cam.height - 0.5) & (uv[:, 0] >= -0.5) \
-            & (uv[:, 0] <= cam.width - 0.5)
-        tri = Triangulated(p_cam=p_c[inside], valid=np.ones(int(inside.sum()), bool),
-                           sigma_z=np.zeros(int(inside.sum())), uv=uv[inside])
+        w, h = self._size
+        inside = front & (uv[:, 1] >= -0.5) & (uv[:, 1] <= h - 0.5) & (uv[:, 0] >= -0.5) \
+            & (uv[:, 0] <= w - 0.5)
+        if not inside.all():
+            p_c, uv = p_c[inside], uv[inside]
+        tri = Triangulated(p_cam=p_c, valid=np.ones(len(p_c), bool), sigma_z=np.zeros(len(p_c)),
+                           uv=uv)
         return SensorReading(self.mapper(tri), self._target(pose, T_wc, T_cw), None)
 
     def _target(self, pose: NDArray, T_wc: NDArray, T_cw: NDArray) -> tuple[float, float] | None:
         tg = self.world.target
         if tg is None:
             return None
-        x, y = _target_in_robot(self.world, pose)
         foot_w = np.array([tg.position[0], tg.position[1], 0.0])
         foot_w[:2] -= tg.radius * np.array([np.cos(pose[2]), np.sin(pose[2])])
-        cam_w = T_wc[:3, 3]
-        p_c = apply_transform(T_cw, foot_w[None])
-        uv, front = self.rig.camera.project_masked(p_c)
-        cam = self.rig.camera
-        if not front[0] or not (0 <= uv[0, 0] <= cam.width - 1 and uv[0, 1] <= cam.height - 1):
+        uv, front = self.rig.camera.project_masked(apply_transform(T_cw, foot_w[None]))
+        w, h = self._size
+        if not front[0] or not (0 <= uv[0, 0] <= w - 1 and uv[0, 1] <= h - 1):
             return None
+        cam_w = T_wc[:3, 3]
         mid = foot_w + [0.0, 0.0, tg.height / 2]
         dist = float(np.linalg.norm(mid - cam_w))
         t = self._cast_past_target(cam_w, ((mid - cam_w) / dist)[None], max_t=dist)
-        return (x, y) if t[0] >= dist else None
+        return _target_in_robot(self.world, pose) if t[0] >= dist else None
+
+
+def _hits(o: NDArray[np.float64], t: NDArray[np.float64],
+          d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The finite points ``o + t d`` (rows, frame W) of rays ``d`` (unit, (N, 3)) from ``o``."""
+    p = o + t[:, None] * d
+    # every t and o well below overflow (NaN, inf are not): every row finite, as the check finds
+    if (np.abs(t) < _FAR).all() and (np.abs(o) < _FAR).all():
+        return p
+    return p[np.isfinite(p).all(axis=1)]
+
+
+def _norm_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.linalg.norm(v, axis=1)`` to the bit: its sum over three, in order, is this one."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    return np.sqrt(x * x + y * y + z * z)
 
 
 class PipelineSensor:

@@ -90,3 +90,15 @@ def test_refusals():
         update(MemoryState(), fmap(), (0.0, 0.0))
     with pytest.raises(ConfigError, match="target_robot"):
         update(MemoryState(), fmap(), ORIGIN, target=(1.0, np.nan))
+
+
+def test_first_point_per_cell_is_that_of_unique_rows():
+    from lasercal.nav.memory import _first_per_cell
+
+    rng = np.random.default_rng(1)
+    for n in (1, 2, 7, 300):
+        for extreme in (0, -2**63, 2**31, -2**31 + 1):  # beyond the packing: the slow path
+            cell = rng.integers(-4, 4, (n, 2))
+            cell[-1, 0] = extreme or cell[-1, 0]
+            _, expected = np.unique(cell, axis=0, return_index=True)
+            np.testing.assert_array_equal(_first_per_cell(cell), np.sort(expected))

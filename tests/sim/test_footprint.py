@@ -81,3 +81,27 @@ def test_the_world_file_keeps_the_length_and_reads_files_without_one():
     assert loads_world(dump_world(w)).robot == JACKAL
     assert "length_m" not in dump_world(World())
     assert loads_world(dump_world(World())).robot.length_m is None
+
+
+def test_the_culled_checker_answers_as_every_obstacle_checked():
+    from lasercal.sim.collision import FootprintChecker
+
+    rng = np.random.default_rng(11)
+    kinds = set()
+    for _ in range(60):
+        world = World(
+            cylinders=tuple(Cylinder(tuple(rng.uniform(-3, 3, 2)), rng.uniform(0.02, 0.4))
+                            for _ in range(rng.integers(0, 200))),
+            boxes=tuple(Box(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(0.1, 1, 3)),
+                            rng.uniform(-3, 3)) for _ in range(rng.integers(0, 3))),
+            walls=tuple(Wall(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(-3, 3, 2)))
+                        for _ in range(rng.integers(0, 3))),
+            target=Target(tuple(rng.uniform(-3, 3, 2))))
+        for robot in (JACKAL, RobotSpec(footprint_radius_m=float(rng.uniform(0.05, 0.4)))):
+            check = FootprintChecker(world, robot)
+            for _ in range(40):
+                pose = (*rng.uniform(-3.5, 3.5, 2), rng.uniform(-4, 4))
+                got = check(pose)
+                assert got == footprint_collides(world, pose, robot), pose
+                kinds.add(None if got is None else got.rstrip("0123456789"))
+    assert kinds == {None, "cylinder", "box", "wall", "target"}

@@ -44,3 +44,8 @@ def test_truth_sensor_reads_the_same_as_without_culling(monkeypatch):
         n_points += len(a.frame_map.points_robot)
         n_target += a.target_robot is not None
     assert n_points > 2000 and n_target > 0
+
+
+def test_row_norms_are_numpys_to_the_bit():
+    v = np.random.default_rng(2).normal(size=(500, 3)) * [1.0, 1e-3, 1e3]
+    np.testing.assert_array_equal(sensors._norm_rows(v), np.linalg.norm(v, axis=1))

@@ -1,15 +1,16 @@
 """The exact ray cast of a world: every ray against every candidate obstacle in one broadcast.
 
 :class:`RayCaster` holds a world's floor, boxes, cylinders, walls and target post as arrays (frame
-W) and intersects N rays with M obstacles of a kind in one numpy broadcast, ``(N, M)``, with the
-hit kernels of the renderer's primitives (:mod:`lasercal.sim.render.primitives`) in float64:
-the distances are bit-identical to the renderer's. Before the
-broadcast, obstacles that no ray can reach are culled: each ray's reach is its floor hit or the
-caller's ``max_t``, and an obstacle whose bounding box misses the bounding box of all rays'
-reaches (grown by a micrometre) cannot be hit within them; of the others, each ray meets only
-those whose circle in xy its bearing and reach can get to (:func:`_pairs`, one broadcast of all
-rays against all candidates), and the kernels run on those pairs. The culls are exact: a ray's
-nearest hit within its reach is the same with or without them.
+W) and intersects N rays with M obstacles of a kind in one numpy broadcast, ``(M, N)`` (the
+rays along contiguous rows: the obstacles are few, the rays many), with the hit kernels of
+the renderer's primitives (:mod:`lasercal.sim.render.primitives`) in float64: the distances
+are bit-identical to the renderer's. Before the broadcast, obstacles that no ray can reach
+are culled: each ray's reach is its floor hit or the caller's ``max_t``, and an obstacle
+whose bounding box misses the bounding box of all rays' reaches (grown by a micrometre)
+cannot be hit within them; of the others, each ray meets only those whose circle in xy its
+bearing points at (:func:`_pairs`, one broadcast of all rays against all candidates), and
+the kernels run on those pairs. The culls are exact: a ray's nearest hit
+within its reach is the same with or without them.
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ from lasercal.sim.render.primitives import (
     _cylinder_hit,
     _cylinder_params,
     _Params,
-    _take,
     _wall_hit,
     _wall_params,
 )
@@ -38,18 +38,29 @@ __all__ = ["RayCaster", "cast_rays"]
 
 _CULL_MARGIN_M = 1e-6  # growth of the rays' bounding box: far above float64 rounding of a hit
 _DENSE_PAIRS = 2000  # up to this many (ray, obstacle) pairs, all are intersected
+_UNBOUNDED = (np.full(3, -np.inf), np.full(3, np.inf))  # read only: the box of an unbounded reach
+_UNBOUNDED[0].setflags(write=False)
+_UNBOUNDED[1].setflags(write=False)
 
 
 @dataclass(frozen=True, eq=False)
 class _Kind:
     """One kind of obstacle: bounding boxes (frame W), its arrays and its hit kernel."""
 
-    lo: NDArray  # (M, 3) bounding-box corners
-    hi: NDArray  # (M, 3)
+    lo: NDArray  # (3, M) bounding-box corners, one row per axis (for the cull's broadcasts)
+    hi: NDArray  # (3, M)
     centre: NDArray  # (M, 2) a circle in xy holding each obstacle
     radius: NDArray  # (M,)
     params: Callable[[NDArray, NDArray], _Params]  # (origin, rows kept) -> kernel parameters
     hit: Callable[[_Params, NDArray, NDArray, NDArray], NDArray]
+
+
+def _kind(lo: NDArray, hi: NDArray, centre: NDArray, radius: NDArray,
+          params: Callable[[NDArray, NDArray], _Params],
+          hit: Callable[[_Params, NDArray, NDArray, NDArray], NDArray]) -> _Kind:
+    """A :class:`_Kind` from (M, 3) bounding-box corners."""
+    return _Kind(np.ascontiguousarray(lo.T), np.ascontiguousarray(hi.T), centre, radius,
+                 params, hit)
 
 
 def _boxes(world: World) -> _Kind:
@@ -60,7 +71,7 @@ def _boxes(world: World) -> _Kind:
     co, si = R[:, 0, 0], R[:, 1, 0]
     ext = np.column_stack([np.abs(co) * h[:, 0] + np.abs(si) * h[:, 1],
                            np.abs(si) * h[:, 0] + np.abs(co) * h[:, 1], h[:, 2]])
-    return _Kind(c - ext, c + ext, c[:, :2], np.hypot(h[:, 0], h[:, 1]),
+    return _kind(c - ext, c + ext, c[:, :2], np.hypot(h[:, 0], h[:, 1]),
                  lambda o, k: _box_params(o, c[k], h[k], co[k], si[k], np.float64), _box_hit)
 
 
@@ -76,7 +87,7 @@ def _cylinders(world: World) -> _Kind:
     height = np.array([x[2] for x in cyl], dtype=np.float64)
     lo = np.column_stack([c - r[:, None], np.zeros(n)])
     hi = np.column_stack([c + r[:, None], height])
-    return _Kind(lo, hi, c, r,
+    return _kind(lo, hi, c, r,
                  lambda o, k: _cylinder_params(o, c[k], r2[k], height[k], np.float64),
                  _cylinder_hit)
 
@@ -94,7 +105,7 @@ def _walls(world: World) -> _Kind:
     height = np.array([w.height for w in world.walls], dtype=np.float64)
     lo = np.column_stack([np.minimum(a, b), np.zeros(n)])
     hi = np.column_stack([np.maximum(a, b), height])
-    return _Kind(lo, hi, (a + b) / 2, length / 2,
+    return _kind(lo, hi, (a + b) / 2, length / 2,
                  lambda o, k: _wall_params(o, a[k], u[k], length[k], height[k], np.float64),
                  _wall_hit)
 
@@ -125,7 +136,7 @@ class RayCaster:
 
     def __init__(self, world: World) -> None:
         self._kinds = tuple(k for k in (_boxes(world), _cylinders(world), _walls(world))
-                            if len(k.lo))
+                            if len(k.radius))
 
     def __call__(self, origin: ArrayLike, dirs: ArrayLike, *,
                  max_t: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -146,57 +157,65 @@ class RayCaster:
         (N,) float array
         """
         o = np.asarray(origin, dtype=np.float64).reshape(3)
-        d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+        # (3, N): the kernels broadcast obstacles down and rays along contiguous rows
+        dx, dy, dz = d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3).T.copy()
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = -o[2] / d[:, 2]
+            t = -o[2] / dz
             t = np.where(np.isfinite(t) & (t > 0), t, np.inf)  # the floor z = 0
             reach = t if max_t is None else np.minimum(t, max_t)
-            if len(d) == 0:
+            if t.size == 0:
                 return t
             lo, hi = _reach_box(o, d, reach)
             for kind in self._kinds:
-                keep = np.flatnonzero(np.all((kind.hi >= lo) & (kind.lo <= hi), axis=1))
+                inbox = (kind.hi >= lo[:, None]) & (kind.lo <= hi[:, None])
+                keep = np.flatnonzero(inbox.all(axis=0))
                 if keep.size == 0:
                     continue
-                if keep.size * len(d) <= _DENSE_PAIRS:  # few: every ray against each
-                    t = np.minimum(t, kind.hit(kind.params(o, keep), d[:, :1], d[:, 1:2],
-                                               d[:, 2:3]).min(axis=1))
+                if keep.size * t.size <= _DENSE_PAIRS:  # few: every ray against each
+                    p = tuple(a[:, None] for a in kind.params(o, keep))
+                    t = np.minimum(t, kind.hit(p, dx, dy, dz).min(axis=0))
                     continue
-                ray, obs = _pairs(o, d, reach, kind.centre[keep], kind.radius[keep])
+                ray, obs = _pairs(o, d, kind.centre[keep], kind.radius[keep])
                 if ray.size:
-                    p = _take(kind.params(o, keep), obs)
-                    np.minimum.at(t, ray, kind.hit(p, d[ray, 0], d[ray, 1], d[ray, 2]))
+                    # the parameters are per obstacle, elementwise: those of each pair's
+                    np.minimum.at(t, ray, kind.hit(kind.params(o, keep[obs]), dx[ray], dy[ray],
+                                                   dz[ray]))
         return t if max_t is None else np.where(t > reach, np.inf, t)
 
 
-def _pairs(o: NDArray, d: NDArray, reach: NDArray, centre: NDArray, radius: NDArray
+def _pairs(o: NDArray, d: NDArray, centre: NDArray, radius: NDArray
            ) -> tuple[NDArray, NDArray]:
     """The (ray, obstacle) pairs whose xy paths may meet: all rays x all obstacles at once.
 
     A ray from ``o`` outside an obstacle's circle (centre, radius; grown by a micrometre)
-    meets it only if its bearing is within ``asin(radius / distance)`` of the centre's and its
-    reach in xy gets to the circle; a vertical ray meets none it does not start in.
+    meets it only if its bearing is within ``asin(radius / distance)`` of the centre's; a
+    vertical ray meets none it does not start in. ``d`` is (3, N), the broadcasts (M, N);
+    the pairs come obstacle by obstacle. A pair beyond the ray's reach is kept: its hit, if
+    any, lies beyond the reach and changes no ray's nearest one (the kernels are cheaper per
+    pair than this test per ray and obstacle).
     """
     v = centre - o[:2]  # (M, 2)
     dist = np.hypot(v[:, 0], v[:, 1])
     r = radius + _CULL_MARGIN_M * (1 + dist)
     inside = dist <= r
     cos_a = np.sqrt(np.maximum(1 - (r / np.where(inside, 1.0, dist)) ** 2, 0.0))
-    d_xy = np.hypot(d[:, 0], d[:, 1])
-    reach_xy = np.where(d_xy > 0, reach * d_xy, 0.0)  # inf * 0: vertical, no floor hit
-    ahead = (d[:, :1] * v[:, 0] + d[:, 1:2] * v[:, 1]) >= d_xy[:, None] * (cos_a * dist)
-    near = reach_xy[:, None] >= dist - r
-    ray, obs = np.nonzero((ahead & near) | inside)
+    d_xy = np.hypot(d[0], d[1])
+    ux, uy = d[0] / d_xy, d[1] / d_xy  # NaN for a vertical ray: ahead of no circle
+    ahead = ux * v[:, :1] + uy * v[:, 1:2] >= (cos_a * dist)[:, None]
+    if inside.any():
+        ahead |= inside[:, None]
+    # the flat indices split: several times faster than the 2-D nonzero, the same pairs
+    obs, ray = np.divmod(ahead.ravel().nonzero()[0], d.shape[1])
     return ray, obs
 
 
 def _reach_box(o: NDArray, d: NDArray, reach: NDArray) -> tuple[NDArray, NDArray]:
-    """Bounding box of the segments from ``o`` along ``d`` to ``reach`` (inf: unbounded)."""
-    if not np.all(np.isfinite(reach)):
-        return np.full(3, -np.inf), np.full(3, np.inf)
-    ends = o + reach[:, None] * d
-    lo = np.minimum(ends.min(axis=0), o) - _CULL_MARGIN_M
-    hi = np.maximum(ends.max(axis=0), o) + _CULL_MARGIN_M
+    """Bounding box of the segments from ``o`` along ``d`` (3, N) to ``reach`` (inf: unbounded)."""
+    if not np.isfinite(reach).all():
+        return _UNBOUNDED
+    ends = o[:, None] + reach * d
+    lo = np.minimum(ends.min(axis=1), o) - _CULL_MARGIN_M
+    hi = np.maximum(ends.max(axis=1), o) + _CULL_MARGIN_M
     return lo, hi
 
 

@@ -77,3 +77,21 @@ def test_reach_reports_only_hits_within_it():
 def test_a_wall_of_zero_length_is_refused():
     with pytest.raises(ConfigError, match="wall0: start and end coincide"):
         RayCaster(World(walls=(Wall((1.0, 1.0), (1.0, 1.0)),)))
+
+
+def test_pairs_and_every_ray_against_each_obstacle_agree(monkeypatch):
+    # the two ways of one cast (pairs culled by bearing and reach, or dense) to the last bit
+    import lasercal.sim.render.raycast as raycast
+
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        world = _random_world(rng, int(rng.integers(1, 80)))
+        o = np.array([*rng.uniform(-4, 4, 2), rng.uniform(0.05, 1.2)])
+        d = _rays(rng, 150)
+        max_t = rng.uniform(0, 6, len(d))
+        monkeypatch.setattr(raycast, "_DENSE_PAIRS", 0)
+        pairs = RayCaster(world)(o, d), RayCaster(world)(o, d, max_t=max_t)
+        monkeypatch.setattr(raycast, "_DENSE_PAIRS", 10**9)
+        dense = RayCaster(world)(o, d), RayCaster(world)(o, d, max_t=max_t)
+        for a, b in zip(pairs, dense, strict=True):
+            np.testing.assert_array_equal(a, b)
