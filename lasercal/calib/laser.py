@@ -45,7 +45,7 @@ from lasercal.calib.stripe_points import (
     stripe_points_on_board_plane,
 )
 from lasercal.camera import Camera
-from lasercal.errors import ConfigError, InputImageError, LasercalWarning
+from lasercal.errors import InputImageError, LasercalWarning
 from lasercal.laser_plane import LaserPlane
 from lasercal.scene import Checkerboard
 from lasercal.sensing.image_header import image_header_size
@@ -809,7 +809,7 @@ def calibrate_laser(
     ----------
     stripe_inputs : path, folder, glob, or sequence of paths and StripeImage
     camera : Camera
-        Intrinsics (the plane is only as good as these).
+        Intrinsics, pinhole or fisheye (the plane is only as good as these).
     board : Checkerboard
     config : LaserCalibConfig
     rng : int, Generator or None
@@ -832,19 +832,12 @@ def calibrate_laser(
         usable poses (says how many and why), or unreadable inputs.
     DegenerateGeometryError
         Stripe points that span no plane (says what to capture instead).
-    ConfigError
-        For a camera that is not a pinhole model (a fisheye).
 
     Notes
     -----
     Paper eq 10-14 (the plane), with the read-off of ``alpha``, ``d`` and roll of
     ``docs/conventions.md``.
     """
-    if camera.lens_model != "pinhole":
-        raise ConfigError(f"camera: the laser calibration from board stripes needs the pinhole "
-                          f"model (its board poses use OpenCV's solvePnP); this camera is "
-                          f"{camera.lens_model}: use --known-distances, or calibrate the "
-                          "intrinsics with the pinhole model (--rational for a wide lens)")
     skipped: list[tuple[str, str]] = []
     observations = []
     sources = _sources(stripe_inputs, config, skipped)

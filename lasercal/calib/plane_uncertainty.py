@@ -215,10 +215,14 @@ def jackknife_std(planes: Sequence[LaserPlane], plane: LaserPlane) -> PlaneStd:
 
 _INTRINSIC_INDEX = {"fx": (0, 0), "fy": (1, 1), "cx": (0, 2), "cy": (1, 2)}
 _DIST_INDEX = {"k1": 0, "k2": 1, "p1": 2, "p2": 3, "k3": 4, "k4": 5, "k5": 6, "k6": 7}
+#: ``cv2.fisheye``'s coefficients (``FISHEYE_PARAM_NAMES``' distortion names), in ``dist`` order
+_FISHEYE_DIST_INDEX = {"k1": 0, "k2": 1, "k3": 2, "k4": 3}
 
 
 def _camera_with(camera: Camera, name: str, delta: float) -> Camera:
     """The camera with one intrinsic parameter (OpenCV name) changed by ``delta``."""
+    if camera.lens_model == "fisheye":
+        return _fisheye_with(camera, name, delta)
     K, dist = camera.K.copy(), np.zeros(max(camera.dist.size, 5))
     dist[: camera.dist.size] = camera.dist
     if name in _INTRINSIC_INDEX:
@@ -231,6 +235,20 @@ def _camera_with(camera: Camera, name: str, delta: float) -> Camera:
         raise ConfigError(f"intrinsics_names: unknown parameter {name!r}; expected fx, fy, cx, "
                           "cy, k1..k6, p1, p2")
     return Camera(K=K, dist=dist, width=camera.width, height=camera.height, name=camera.name)
+
+
+def _fisheye_with(camera: Camera, name: str, delta: float) -> Camera:
+    """:func:`_camera_with` of a fisheye lens: ``k1..k4`` are ``dist[0..3]``, the model kept."""
+    K, dist = camera.K.copy(), camera.dist.copy()
+    if name in _INTRINSIC_INDEX:
+        K[_INTRINSIC_INDEX[name]] += delta
+    elif name in _FISHEYE_DIST_INDEX:
+        dist[_FISHEYE_DIST_INDEX[name]] += delta
+    else:
+        raise ConfigError(f"intrinsics_names: unknown parameter {name!r} of a fisheye lens; "
+                          "expected fx, fy, cx, cy, k1..k4")
+    return Camera(K=K, dist=dist, width=camera.width, height=camera.height, name=camera.name,
+                  lens_model="fisheye")
 
 
 def plane_cov_from_intrinsics(
@@ -261,7 +279,8 @@ def plane_cov_from_intrinsics(
     intrinsics_cov : (P, P) float array
         Covariance of the camera's fitted intrinsics (``IntrinsicsResult.cov``).
     intrinsics_names : sequence of str
-        Their OpenCV names (``IntrinsicsResult.param_names``: fx, fy, cx, cy, k1, k2, p1, p2...).
+        Their OpenCV names (``IntrinsicsResult.param_names``: fx, fy, cx, cy, k1, k2, p1, p2...;
+        for a fisheye camera fx, fy, cx, cy, k1..k4, ``cv2.fisheye``'s coefficients).
 
     Returns
     -------

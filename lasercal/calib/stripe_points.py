@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
 
 from lasercal.camera import Camera
 from lasercal.errors import ConfigError, DegenerateGeometryError
@@ -103,6 +104,10 @@ def board_pose_from_corners(
 ) -> BoardPose:
     """Board pose from its detected inner corners: ``cv2.solvePnP`` then ``solvePnPRefineLM``.
 
+    A fisheye camera's corners are undistorted with its own model for the PnP, and the pose is
+    then refined on their pixel residuals through the fisheye projection (OpenCV's PnP knows
+    only the pinhole model).
+
     Parameters
     ----------
     corners_uv : (cols*rows, 2) float array, pixels, OpenCV order
@@ -121,7 +126,7 @@ def board_pose_from_corners(
     ConfigError
         If the number of corners does not match the board, or fewer than 6 are valid.
     DegenerateGeometryError
-        If ``cv2.solvePnP`` fails.
+        If ``cv2.solvePnP`` fails, or (fisheye) a corner has no ray.
     """
     uv_all = np.asarray(corners_uv, dtype=np.float64).reshape(-1, 2)
     obj_all = board.corners_board()
@@ -131,14 +136,48 @@ def board_pose_from_corners(
     if keep.shape != (len(uv_all),) or keep.sum() < 6:
         raise ConfigError(f"valid: need a mask of {len(uv_all)} with at least 6 True")
     uv, obj = uv_all[keep], obj_all[keep]
-    ok, rvec, tvec = cv2.solvePnP(obj, uv, camera.K, camera.dist, flags=cv2.SOLVEPNP_ITERATIVE)
-    if not ok:
-        raise DegenerateGeometryError("solvePnP failed on the board corners")
-    rvec, tvec = cv2.solvePnPRefineLM(obj, uv, camera.K, camera.dist, rvec, tvec)
-    T = T_from_rvec_tvec(rvec, tvec)
+    if camera.lens_model == "fisheye":
+        T = _fisheye_pose(obj, uv, camera)
+    else:
+        ok, rvec, tvec = cv2.solvePnP(obj, uv, camera.K, camera.dist,
+                                      flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok:
+            raise DegenerateGeometryError("solvePnP failed on the board corners")
+        rvec, tvec = cv2.solvePnPRefineLM(obj, uv, camera.K, camera.dist, rvec, tvec)
+        T = T_from_rvec_tvec(rvec, tvec)
     res = camera.project(obj @ T[:3, :3].T + T[:3, 3]) - uv
     rms = float(np.sqrt(np.mean(np.sum(res**2, axis=1))))
     return BoardPose(T_cam_board=T, corners_uv=uv_all, reproj_rms_px=rms, corner_valid=keep)
+
+
+def _fisheye_pose(obj: NDArray[np.float64], uv: NDArray[np.float64], camera: Camera
+                  ) -> NDArray[np.float64]:
+    """``T_cam_board`` of a fisheye camera's corners: PnP on their rays, then LM in pixels.
+
+    OpenCV's ``solvePnP`` knows only the pinhole model, so it is given the corners' undistorted
+    normalised coordinates (the camera's own model) with an identity camera matrix; that pose
+    is then refined on the pixel residuals through the fisheye projection, the objective
+    ``solvePnPRefineLM`` has for a pinhole lens (corner noise is isotropic in the fisheye
+    image, not in the undistorted one, whose scale grows off-axis).
+    """
+    xy = camera.undistort(uv)
+    if not np.all(np.isfinite(xy)):
+        raise DegenerateGeometryError("board corners 90 degrees or more off the fisheye's axis "
+                                      "have no ray; keep the board nearer the image centre")
+    eye = np.eye(3)
+    ok, rvec, tvec = cv2.solvePnP(obj, xy, eye, None, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok:
+        raise DegenerateGeometryError("solvePnP failed on the board corners")
+
+    def residuals(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        T = T_from_rvec_tvec(x[:3], x[3:])
+        uv_hat, valid = camera.project_masked(obj @ T[:3, :3].T + T[:3, 3])
+        # a trial pose with a corner behind the camera: a large, finite residual
+        return np.where(valid[:, None], uv_hat - uv, 1e6).ravel()
+
+    sol = least_squares(residuals, np.concatenate([np.ravel(rvec), np.ravel(tvec)]),
+                        method="lm")
+    return T_from_rvec_tvec(sol.x[:3], sol.x[3:])
 
 
 def corners_clear_of_stripe(

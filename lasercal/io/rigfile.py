@@ -414,7 +414,10 @@ def save_rig_opencv(path: str | os.PathLike[str], rig: Rig) -> None:
     """Write the rig as OpenCV ``FileStorage`` YAML (``cv2.FileStorage(path, READ)`` reads it).
 
     Keys: ``image_width``, ``image_height``, ``camera_matrix``, ``distortion_coefficients`` and,
-    with a laser, ``laser_plane_normal`` (3x1) and ``laser_plane_offset_m``.
+    with a laser, ``laser_plane_normal`` (3x1) and ``laser_plane_offset_m``. A fisheye camera
+    adds ``distortion_model: equidistant`` (ROS's name, as in the YAML rig) and
+    ``fisheye_model: 1`` (the key of OpenCV's calibration sample): its four coefficients are
+    ``cv2.fisheye``'s ``k1..k4``, not ``k1, k2, p1, p2``. A pinhole camera's file has neither key.
 
     Parameters
     ----------
@@ -431,6 +434,9 @@ def save_rig_opencv(path: str | os.PathLike[str], rig: Rig) -> None:
         fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
         fs.write("image_width", rig.camera.width)
         fs.write("image_height", rig.camera.height)
+        if rig.camera.lens_model == "fisheye":
+            fs.write("distortion_model", rig.camera.distortion_model)
+            fs.write("fisheye_model", 1)
         fs.write("camera_matrix", rig.camera.K)
         fs.write("distortion_coefficients", rig.camera.dist.reshape(1, -1))
         if rig.laser is not None:

@@ -59,12 +59,3 @@ def test_auto_colour_of_a_green_laser_is_reported():
     spec = replace(paper_laser(), color_rgb=(0.15, 1.0, 0.2))
     cal = calibrate_laser(_views(spec, n=4), CAM, BOARD, rng=0)
     assert cal.color is not None and cal.color.color == "green" and cal.n_poses_used == 4
-
-
-def test_a_fisheye_camera_is_refused_for_board_stripes():
-    from lasercal.errors import ConfigError
-
-    fish = Camera(K=CAM.K, dist=[0.0, 0.0, 0.0, 0.0], width=640, height=480,
-                  lens_model="fisheye")
-    with pytest.raises(ConfigError, match="needs the pinhole model"):
-        calibrate_laser([], fish, BOARD)

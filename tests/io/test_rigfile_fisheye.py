@@ -32,3 +32,31 @@ def test_equidistant_needs_four_coefficients_and_others_keep_their_reading():
     # the same five values under plumb_bob are a pinhole lens, as before
     cam = loads_rig(five.replace("equidistant", "plumb_bob")).camera
     assert cam.lens_model == "pinhole" and cam.dist.size == 5
+
+
+def test_opencv_export_names_the_fisheye_model(tmp_path):
+    import cv2
+
+    from lasercal.io.rigfile import save_rig_opencv
+    from lasercal.laser_plane import LaserPlane
+
+    laser = LaserPlane.from_tilt_baseline(np.deg2rad(5.0), 0.06)
+    keys = {}
+    for name, cam in (("fisheye", FISHEYE), ("pinhole", Camera.ideal(640, 480, 600.0))):
+        path = tmp_path / f"{name}.yaml"
+        save_rig_opencv(path, Rig(camera=cam, laser=laser))
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+        keys[name] = list(fs.root().keys())
+        if name == "fisheye":
+            # a consumer tells cv2.fisheye's k1..k4 from the pinhole k1, k2, p1, p2
+            assert fs.getNode("distortion_model").string() == "equidistant"
+            assert fs.getNode("fisheye_model").real() == 1
+            np.testing.assert_array_equal(fs.getNode("distortion_coefficients").mat().ravel(),
+                                          FISHEYE.dist)
+        fs.release()
+    # the pinhole file keeps exactly its keys
+    assert keys["pinhole"] == ["image_width", "image_height", "camera_matrix",
+                               "distortion_coefficients", "laser_plane_normal",
+                               "laser_plane_offset_m"]
+    assert keys["fisheye"] == keys["pinhole"][:2] + ["distortion_model", "fisheye_model"] + \
+        keys["pinhole"][2:]

@@ -122,3 +122,14 @@ def test_refusals_and_camera_scaling():
     # pixel centres at integers: the principal point of 640x480 (319.5, 239.5) maps to 159.5
     assert (cam.width, cam.height, cam.cx, cam.fx) == (320, 240, 159.5, 300.0)
     assert RobotSpec().footprint_radius_m == 0.2
+
+
+def test_a_scaled_fisheye_camera_stays_a_fisheye():
+    fish = Camera(K=np.array([[300.0, 0, 319.5], [0, 300.0, 239.5], [0, 0, 1]]),
+                  dist=np.array([0.05, -0.01, 0.002, 0.0]), width=640, height=480,
+                  lens_model="fisheye")
+    half = scaled_camera(fish, 0.5)
+    assert half.lens_model == "fisheye"
+    p = np.array([[0.5, 0.3, 1.0], [-0.8, 0.2, 0.6]])
+    # the same ray lands on the same place of the image at either size (pixel centres scale)
+    np.testing.assert_allclose((half.project(p) + 0.5) * 2 - 0.5, fish.project(p), atol=1e-9)
