@@ -388,17 +388,18 @@ def _steer_away(decision: NavDecision, left: bool, right: bool,
 def _blocked_headings(pts: NDArray[np.float64], angles: NDArray[np.float64], length: float,
                       half: float | NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
     """Per heading (robot frame, rad): a point lies in the corridor of ``length``, ``half``."""
-    h = np.broadcast_to(np.asarray(half, dtype=np.float64), (len(pts),))
     # a point beyond every corridor's far corner is in none (1e-9 m^2 above rounding), and the
     # (points x headings) products below are the policy's largest arrays
-    near = pts[:, 0] ** 2 + pts[:, 1] ** 2 <= length ** 2 + h ** 2 + 1e-9
-    pts, h = pts[near], h[near]
+    per_point = np.ndim(half) > 0
+    near = pts[:, 0] ** 2 + pts[:, 1] ** 2 <= length ** 2 + np.square(half) + 1e-9
+    pts = pts[near]
     if len(pts) == 0:
         return np.zeros(len(angles), bool)
+    h = np.asarray(half, dtype=np.float64)[near][:, None] if per_point else float(half)
     ca, sa = np.cos(angles), np.sin(angles)
     along = pts[:, :1] * ca + pts[:, 1:] * sa                    # (M, A)
     lateral = np.abs(pts[:, 1:] * ca - pts[:, :1] * sa)
-    return np.any((along >= 0) & (along <= length) & (lateral < h[:, None]), axis=0)
+    return np.any((along >= 0) & (along <= length) & (lateral < h), axis=0)
 
 
 def _swipe(pts: NDArray[np.float64], angle: float, robot_width_m: float,

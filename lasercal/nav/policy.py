@@ -326,15 +326,16 @@ def stripe_missing(frame_map: FrameMap, goal: tuple[float, float] | None, *,
     reach = max(float(frame_map.free_range_m), safe_distance_m)
     if not np.isfinite(reach):
         reach = safe_distance_m
-    corridor = np.abs(np.tan(np.clip(bearing, -1.5, 1.5))) * reach <= robot_width_m / 2
-    if not np.any(corridor):
-        corridor = np.abs(bearing) <= np.min(np.abs(bearing)) + 1e-9
+    # array methods, not np.any & co.: this runs every frame and their wrappers cost more
+    corridor = np.abs(np.tan(bearing.clip(-1.5, 1.5))) * reach <= robot_width_m / 2
+    if not corridor.any():
+        corridor = np.abs(bearing) <= np.abs(bearing).min() + 1e-9
     if goal is not None and np.hypot(*goal) > 1e-6:
         half = np.arctan2(blind.target_shadow_m, np.hypot(*goal))
         corridor &= np.abs(wrap_angle(bearing - np.arctan2(goal[1], goal[0]))) > half
-        if not np.any(corridor):
+        if not corridor.any():
             return False
-    return float(np.mean(~hit[corridor])) > blind.fraction
+    return float((~hit[corridor]).mean()) > blind.fraction
 
 
 def _blind_decision(

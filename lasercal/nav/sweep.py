@@ -91,7 +91,7 @@ def sweep_blocked(pts: NDArray[np.float64], sign: float, *, robot_width_m: float
     c, s = np.cos(a)[:, None], np.sin(a)[:, None]
     x = c * near[:, 0] - s * near[:, 1]
     y = s * near[:, 0] + c * near[:, 1]
-    return bool(np.any((np.abs(x) < half[0]) & (np.abs(y) < half[1])))
+    return bool(((np.abs(x) < half[0]) & (np.abs(y) < half[1])).any())
 
 
 def _turn_sign(decision: NavDecision) -> float:
