@@ -16,6 +16,7 @@ the image, behind an obstacle) has a bearing but no reliable range: ``foot_visib
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import cast  # cv2's stubs give no dtype (MatLike)
 
@@ -25,7 +26,7 @@ from numpy.typing import NDArray
 
 from lasercal.camera import Camera
 from lasercal.errors import ConfigError, InputImageError
-from lasercal.frames import Mount
+from lasercal.frames import Mount, apply_transform
 
 __all__ = ["TargetConfig", "TargetDetection", "detect_target"]
 
@@ -106,19 +107,51 @@ class TargetDetection:
 
 
 def _mask(image: NDArray[np.uint8], config: TargetConfig) -> NDArray[np.uint8]:
+    """The marker's pixels (255) in the colour window, closed vertically by ``bridge_px``."""
     hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
     lo, hi = config.hue_range
-    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
-    hue_ok = (h >= lo) & (h <= hi) if lo <= hi else (h >= lo) | (h <= hi)
-    ok = hue_ok & (s >= config.sat_min) & (v >= config.val_min)
-    if config.reject_red:
-        r = image[..., 0].astype(np.int16)
-        ok &= ~((r > image[..., 1]) & (r > image[..., 2]))
-    mask = ok.astype(np.uint8)
+    s, v = config.sat_min, config.val_min
+    if lo <= hi:
+        mask = cv2.inRange(hsv, (lo, s, v), (hi, 255, 255))
+    else:  # the window wraps through red
+        mask = cv2.bitwise_or(cv2.inRange(hsv, (lo, s, v), (255, 255, 255)),
+                              cv2.inRange(hsv, (0, s, v), (hi, 255, 255)))
+    u0, v0, w, h = cv2.boundingRect(mask)
+    if config.reject_red and w:  # only where the colour window holds pixels: the box of them
+        box = (slice(v0, v0 + h), slice(u0, u0 + w))
+        r, g, b = cv2.split(image[box])
+        red = cv2.bitwise_and(cv2.compare(r, g, cv2.CMP_GT), cv2.compare(r, b, cv2.CMP_GT))
+        mask[box] = cv2.bitwise_and(mask[box], cv2.bitwise_not(red))
     if config.bridge_px <= 1:
-        return mask
+        return cast("NDArray[np.uint8]", mask)
     kernel = np.ones((int(config.bridge_px), 1), np.uint8)
     return cast("NDArray[np.uint8]", cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel))
+
+
+def _components(mask: NDArray[np.uint8]) -> tuple[int, NDArray, NDArray, NDArray, int, int]:
+    """8-connected components of the mask's bounding box: count, labels, stats, centroids, origin.
+
+    The box starts at even coordinates, so OpenCV's labelling (on 2 x 2 blocks) numbers the
+    components as on the whole mask; stats and centroids are those of the box.
+    """
+    u0, v0, w, h = cv2.boundingRect(mask)
+    if w == 0:
+        return 0, np.zeros((0, 0), np.int32), np.zeros((0, 5), np.int32), np.zeros((0, 2)), 0, 0
+    w, h, u0, v0 = w + u0 % 2, h + v0 % 2, u0 - u0 % 2, v0 - v0 % 2
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(
+        mask[v0:v0 + h, u0:u0 + w], connectivity=8)
+    return n, labels, stats, centroids, u0, v0
+
+
+def _centroid(centroid_box: NDArray, area: int, u0: int, v0: int) -> tuple[float, float]:
+    """A component's centroid in the image from its centroid in the box at ``(u0, v0)``.
+
+    OpenCV divides integer coordinate sums by the area: the box's sums, recovered exactly
+    (they are integers far below 2**52), shifted by the origin, divided again.
+    """
+    a = float(area)
+    return (float((round(centroid_box[0] * a) + u0 * a) / a),
+            float((round(centroid_box[1] * a) + v0 * a) / a))
 
 
 def detect_target(
@@ -165,8 +198,7 @@ def detect_target(
     if image.shape[:2] != (camera.height, camera.width):
         raise InputImageError(f"image: {image.shape[1]}x{image.shape[0]} does not match the "
                               f"camera's {camera.width}x{camera.height}; use these images' rig")
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(_mask(image, config),
-                                                                   connectivity=8)
+    n, labels, stats, centroids, bu, bv = _components(_mask(image, config))
     if n <= 1:
         return None
     best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -174,15 +206,26 @@ def detect_target(
     if area < config.min_area_px:
         return None
     u0, v0, w, h = (int(stats[best, i]) for i in range(4))
-    cols = np.flatnonzero(labels[v0 + h - 1, u0:u0 + w] == best) + u0
+    cols = np.flatnonzero(labels[v0 + h - 1, u0:u0 + w] == best) + (u0 + bu)
+    u0, v0 = u0 + bu, v0 + bv
     foot = (float(cols.mean()), float(v0 + h) - 0.5)  # lower edge of the lowest pixel row
-    center = (float(centroids[best, 0]), float(centroids[best, 1]))
-    R = mount.T_robot_cam[:3, :3]
-    d_c = R @ camera.rays([center])[0]
+    center = _centroid(centroids[best], area, bu, bv)
+    T_robot_cam, _, _ = _mount_frames(mount)
+    d_c = T_robot_cam[:3, :3] @ camera.rays([center])[0]
     bearing = float(np.arctan2(d_c[1], d_c[0]))
     visible = v0 + h < camera.height
     position = _foot_on_floor(foot, camera, mount, config.post_radius_m) if visible else None
     return TargetDetection(center, foot, area, (u0, v0, w, h), bearing, bool(visible), position)
+
+
+@functools.lru_cache(maxsize=16)
+def _mount_frames(mount: Mount) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """A mount's ``T_robot_cam`` and floor plane in frame C (read-only), computed once."""
+    T = mount.T_robot_cam
+    n_f, k_f = mount.floor_plane_cam()
+    T.setflags(write=False)
+    n_f.setflags(write=False)
+    return T, n_f, k_f
 
 
 def _foot_on_floor(
@@ -190,12 +233,12 @@ def _foot_on_floor(
 ) -> tuple[float, float] | None:
     """Floor point under the ray through the foot pixel, pushed back by the post radius."""
     ray = camera.rays([foot_uv])[0]
-    n_f, k_f = mount.floor_plane_cam()
+    T_robot_cam, n_f, k_f = _mount_frames(mount)
     denom = float(n_f @ ray)
     if abs(denom) < 1e-12 or k_f / denom <= 0:
         return None
-    p_r = mount.cam_to_robot((k_f / denom) * ray[None, :])[0]
-    cam_xy = mount.T_robot_cam[:2, 3]
+    p_r = apply_transform(T_robot_cam, (k_f / denom) * ray[None, :])[0]  # mount.cam_to_robot
+    cam_xy = T_robot_cam[:2, 3]
     d = p_r[:2] - cam_xy
     dist = float(np.hypot(*d))
     xy = p_r[:2] + (post_radius_m * d / dist if dist > 0 else 0.0)

@@ -59,3 +59,30 @@ def test_refusals():
         detect_target(np.zeros((240, 320)), CAM)
     with pytest.raises(ValueError, match="hue_range"):
         TargetConfig(hue_range=(0, 200))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_components_of_the_mask_box_are_those_of_the_whole_mask(seed):
+    # detect_target labels only the mask's bounding box: the same labels, stats and centroids
+    import cv2
+
+    from lasercal.nav.target import _centroid, _components
+
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        mask = np.zeros((int(rng.integers(20, 300)), int(rng.integers(20, 300))), np.uint8)
+        for _ in range(int(rng.integers(1, 6))):
+            v0, u0 = rng.integers(0, mask.shape[0]), rng.integers(0, mask.shape[1])
+            mask[v0:v0 + rng.integers(1, 80), u0:u0 + rng.integers(1, 80)] = 255
+        mask &= (rng.random(mask.shape) < 0.9).astype(np.uint8) * 255
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        n_b, labels_b, stats_b, centroids_b, u0, v0 = _components(mask)
+        assert n_b == (n if n > 1 else 0)
+        if n <= 1:
+            continue
+        h, w = labels_b.shape
+        assert np.array_equal(labels[v0:v0 + h, u0:u0 + w], labels_b)
+        assert np.array_equal(stats[1:, :2], stats_b[1:, :2] + (u0, v0))
+        assert np.array_equal(stats[1:, 2:], stats_b[1:, 2:])
+        for k in range(1, n):
+            assert _centroid(centroids_b[k], int(stats_b[k, 4]), u0, v0) == tuple(centroids[k])

@@ -3,14 +3,15 @@
 :class:`_Obstacles` holds a world's obstacles in the order of their surface ids, built once per
 world; each view moves their anchor points, bounding spheres (the first cull,
 :meth:`_RayField.sees`) and bounding-box corners (the pixel rectangles,
-:meth:`_RayField.hull_rects`) into the camera's turned frame S' in a few array operations.
+:meth:`_RayField.hull_rects`; a cylinder's is the prism on an octagon about it) into the
+camera's turned frame S' in a few array operations.
 :func:`_trace_obstacles` intersects the pixels of every obstacle's pixel rectangle with it in
-one gathered call per kind of obstacle (the hit kernels of
+one gathered call per kind of obstacle and pass (the hit kernels of
 :mod:`lasercal.sim.render.primitives`, so each pixel's ray parameter is the one the obstacle's
-own ``hit`` gives; an obstacle filling a large rectangle is traced on it as one array slice)
-and keeps each pixel's nearest hit, a tie going to the lower surface id, as tracing the
-obstacles one by one in surface-id order does. Obstacles are taken nearest first, and a pixel
-whose hit so far is nearer than an obstacle can be is not intersected with it.
+own ``hit`` gives) and keeps each pixel's nearest hit, a tie going to the lower surface id,
+as tracing the obstacles one by one in surface-id order does. Obstacles are taken nearest
+first, and a pixel whose hit so far is nearer than an obstacle can be is not intersected with
+it.
 :func:`_shade_obstacles` shades the cylinders' pixels at once.
 """
 
@@ -51,8 +52,16 @@ __all__: list[str] = []
 _BOX, _CYLINDER, _WALL, _TARGET = 0, 1, 2, 3
 _ID_BITS = 21  # surface ids in the low bits of a pixel's (ray parameter, id) key
 _PASSES = (8, 24)  # gathered obstacles in the first passes, nearest first; the rest in the last
-_BIG_RECT_PX = 3000  # a rectangle this large is traced as a slice (gathering costs more)
+_BIG_RECT_PX = 8000  # a rectangle this large is shaded as a slice (gathering costs more)
 _OCCLUSION_MARGIN = 0.99  # float32 hits err by far less than 1 %
+# a bounding box's eight corners: signs of the half sizes (x, y, z); bottom, then top
+_SX, _SY, _SZ = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1) * 1.0
+_STEP_Z = np.repeat([0.0, 1.0], 4)
+# an octagon about the unit circle (its inner radius grown by 1e-9), bottom then top
+_OCT_ANGLES = np.pi / 8 + np.arange(8) * np.pi / 4
+_OCT_X = np.tile(np.cos(_OCT_ANGLES), 2) * (1 + 1e-9) / np.cos(np.pi / 8)
+_OCT_Y = np.tile(np.sin(_OCT_ANGLES), 2) * (1 + 1e-9) / np.cos(np.pi / 8)
+_OCT_Z = np.repeat([0.0, 1.0], 8)
 
 
 class _Obstacles:
@@ -84,6 +93,7 @@ class _Obstacles:
             w.start for w in world.walls] + [w.end for w in world.walls] + [c[0] for c in cyl[nc:]]
         self.anchors = np.array(anchors, dtype=np.float64).reshape(-1, 2)
         self.cyl_anchor = np.r_[nb:nb + nc, nb + nc + 2 * nw:len(self.anchors)]
+        self._i_cyl = np.r_[nb:nb + nc, nb + nc + nw:self.n]
         self.box_h = np.array([b.size for b in world.boxes], dtype=np.float64).reshape(nb, 3) / 2
         self.box_yaw = np.array([b.yaw for b in world.boxes], dtype=np.float64)
         self.cyl_r = np.array([c[1] for c in cyl], dtype=np.float64)
@@ -116,28 +126,35 @@ class _Obstacles:
         return c, self._radius
 
     def corners(self, xy: NDArray, psi: float, idx: NDArray) -> NDArray:
-        """Bounding-box corners (len(idx), 8, 3) of obstacles ``idx`` (0-based), turned ``xy``."""
+        """Corners (len(idx), 16, 3) of convex hulls of obstacles ``idx`` (0-based), turned ``xy``.
+
+        Boxes and walls: their bounding box's eight corners, twice. Cylinders: the prism on the
+        octagon drawn about their circle, whose image is barely wider than theirs.
+        """
         nb, nc, nw = self.counts
-        out = np.empty((len(idx), 8, 3))
-        sx, sy, sz = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1) * 1.0
+        out = np.empty((len(idx), 16, 3))
+        sx, sy, sz = _SX, _SY, _SZ
         kind, row = self.kind[idx], self.row[idx]
         m = kind == _BOX
         b = row[m]
         co, si = np.cos(self.box_yaw[b] - psi)[:, None], np.sin(self.box_yaw[b] - psi)[:, None]
         hx, hy, hz = (self.box_h[b, k:k + 1] for k in range(3))
-        out[m, :, 0] = sx * hx * co - sy * hy * si + xy[b, :1]
-        out[m, :, 1] = sx * hx * si + sy * hy * co + xy[b, 1:]
-        out[m, :, 2] = sz * hz + hz
+        out[m, :8, 0] = sx * hx * co - sy * hy * si + xy[b, :1]
+        out[m, :8, 1] = sx * hx * si + sy * hy * co + xy[b, 1:]
+        out[m, :8, 2] = sz * hz + hz
         m = (kind == _CYLINDER) | (kind == _TARGET)
         cxy, r = xy[self.cyl_anchor[row[m]]], self.cyl_r[row[m], None]
-        out[m, :, 0] = cxy[:, :1] + r * np.tile([-1, 1, -1, 1], 2)
-        out[m, :, 1] = cxy[:, 1:] + r * np.tile([-1, -1, 1, 1], 2)
-        out[m, :, 2] = np.repeat([0.0, 1.0], 4) * self.cyl_h[row[m], None]
+        out[m, :, 0] = cxy[:, :1] + r * _OCT_X
+        out[m, :, 1] = cxy[:, 1:] + r * _OCT_Y
+        out[m, :, 2] = _OCT_Z * self.cyl_h[row[m], None]
         m = kind == _WALL
         w = row[m]
         ends = np.stack([xy[nb + nc + w], xy[nb + nc + nw + w]] * 2, axis=1)
-        out[m, :4, :2], out[m, 4:, :2] = ends, ends
-        out[m, :, 2] = np.repeat([0.0, 1.0], 4) * self.wall_h[w, None]
+        out[m, :4, :2], out[m, 4:8, :2] = ends, ends
+        out[m, :8, 2] = _STEP_Z * self.wall_h[w, None]
+        m = kind != _CYLINDER
+        m &= kind != _TARGET
+        out[m, 8:] = out[m, :8]
         return out
 
     def boxes(self, xy: NDArray, psi: float) -> tuple[NDArray, NDArray]:
@@ -161,8 +178,7 @@ class _Obstacles:
 
     def _cylinders(self) -> NDArray:
         """Obstacle indices (0-based) of the cylinders' rows: the cylinders, then the target."""
-        nb, nc, nw = self.counts
-        return np.r_[nb:nb + nc, nb + nc + nw:self.n]
+        return self._i_cyl
 
 
 class _TurnedPrims(Sequence[_Prim]):
@@ -261,17 +277,12 @@ def _exact_hits(prims: _TurnedPrims, fr: _Frame, pid: NDArray, d: NDArray) -> ND
     hit = pid >= 1
     kind = obs.kind[pid[hit] - 1]
     is_cyl[hit] = (kind == _CYLINDER) | (kind == _TARGET)
-    if np.any(is_cyl):
-        ids = np.unique(pid[is_cyl])
-        rows = obs.row[ids - 1]
-        p = _cylinder_params(fr.o, prims.xy[obs.cyl_anchor[rows]], obs.cyl_r2[rows],
-                             obs.cyl_h[rows], np.float64)
-        slot = np.zeros(int(ids.max()) + 1, np.int64)
-        slot[ids] = np.arange(len(ids))
+    if np.any(is_cyl):  # every cylinder's parameters (a few hundred), then each ray's row
+        p = _cylinder_params(fr.o, prims.xy[obs.cyl_anchor], obs.cyl_r2, obs.cyl_h, np.float64)
         m = np.flatnonzero(is_cyl)
-        t[m] = _cylinder_hit(_take(p, slot[pid[m]]), d[m, 0], d[m, 1], d[m, 2])
+        t[m] = _cylinder_hit(_take(p, obs.row[pid[m] - 1]), d[m, 0], d[m, 1], d[m, 2])
     for i in np.unique(pid[~is_cyl]).tolist():
-        m = pid == i
+        m = np.flatnonzero(pid == i)
         t[m] = fr.prims[i].intersect(fr.o, d[m])
     return t
 
@@ -280,9 +291,10 @@ _KERNELS = {_BOX: _box_hit, _CYLINDER: _cylinder_hit, _WALL: _wall_hit}
 
 
 def _pixels(rects: NDArray, W: int) -> tuple[NDArray, NDArray]:
-    """Flat indices of the pixels of rectangles ``(v0, v1, u0, u1)`` (m, 4) and their owner.
+    """Flat indices of the pixels of rectangles ``(v0, v1, u0, u1)`` (m, 4); their areas (m,).
 
-    Row by row: each rectangle's row is a run of consecutive flat indices.
+    Rectangle by rectangle, row by row: each rectangle's row is a run of consecutive flat
+    indices.
     """
     h = rects[:, 1] - rects[:, 0]
     w = rects[:, 3] - rects[:, 2]
@@ -291,7 +303,7 @@ def _pixels(rects: NDArray, W: int) -> tuple[NDArray, NDArray]:
     run = w[rect_of_row]
     start = v * W + rects[rect_of_row, 2]
     flat = np.arange(int(run.sum())) + np.repeat(start - (np.cumsum(run) - run), run)
-    return flat, np.repeat(rect_of_row, run)
+    return flat, h * w
 
 
 def _keys(t: NDArray, ids: NDArray) -> NDArray:
@@ -301,78 +313,79 @@ def _keys(t: NDArray, ids: NDArray) -> NDArray:
 
 def _trace_obstacles(prims: _TurnedPrims, o: NDArray, ids: NDArray, rects: NDArray,
                      z_near: NDArray, d: tuple[NDArray, NDArray, NDArray], t: NDArray,
-                     pid: NDArray) -> None:
+                     pid: NDArray, key: NDArray | None = None) -> None:
     """Nearer hits of obstacles ``ids`` (surface ids) within their pixel rectangles, in place.
 
     ``o`` is the camera centre in S', ``d`` the pixel rays (H, W) x 3; ``rects`` (m, 4) and
-    ``z_near`` (m,), the least depth of each obstacle, follow ``ids``. Obstacles with a large
-    rectangle are traced one by one on it (an array slice), the others gathered
-    (:func:`_trace_gathered`); nearest first, so that the near ones hide the far ones.
+    ``z_near`` (m,), the least depth of each obstacle, follow ``ids``. The obstacles' pixels
+    are gathered (:func:`_trace_gathered`), nearest first, so that the near ones hide the far
+    ones. ``key``: :func:`_keys` of ``t`` and ``pid`` when known (a cached floor's).
     """
-    area = (rects[:, 1] - rects[:, 0]) * (rects[:, 3] - rects[:, 2])
     order = np.argsort(z_near, kind="stable")
-    big = area[order] > _BIG_RECT_PX
-    for k in order[big].tolist():
-        _trace_one(prims[int(ids[k])], int(ids[k]), rects[k], float(z_near[k]), o, d, t, pid)
-    small = order[~big]
-    if small.size:
-        _trace_gathered(prims, o, ids[small], rects[small], z_near[small], d, t, pid)
-
-
-def _trace_one(prim: _Prim, i: int, rect: NDArray, z_near: float, o: NDArray,
-               d: tuple[NDArray, NDArray, NDArray], t: NDArray, pid: NDArray) -> None:
-    """Nearer hits of obstacle ``i`` on its pixel rectangle; a tie goes to the lower id.
-
-    Skipped when every pixel of the rectangle already holds a hit nearer than ``z_near`` by
-    the margin: the ray parameter of a pixel ray is the depth it reaches, so none of the
-    obstacle's hits could beat them.
-    """
-    assert isinstance(prim, _Box | _Cylinder | _Wall)  # the obstacles (not the floor)
-    v0, v1, u0, u1 = (int(v) for v in rect)
-    sl = (slice(v0, v1), slice(u0, u1))
-    t_sl, pid_sl = t[sl], pid[sl]
-    if t_sl.max() < _OCCLUSION_MARGIN * z_near:
-        return
-    ti = prim.hit(o, d[0][sl], d[1][sl], d[2][sl])
-    better = (ti < t_sl) | ((ti == t_sl) & (pid_sl > i))
-    t_sl[better] = ti[better]
-    pid_sl[better] = i
+    key = _keys(t.ravel(), pid.ravel()) if key is None else key.copy()
+    _trace_gathered(prims, o, ids[order], rects[order], z_near[order], d, t, pid, key)
 
 
 def _trace_gathered(prims: _TurnedPrims, o: NDArray, ids: NDArray, rects: NDArray,
                     z_near: NDArray, d: tuple[NDArray, NDArray, NDArray], t: NDArray,
-                    pid: NDArray) -> None:
+                    pid: NDArray, key: NDArray) -> None:
     """:func:`_trace_obstacles` of obstacles ``ids`` (nearest first) with their pixels gathered.
 
     In a few passes, each one gathered call of a kind's hit kernel; a pixel whose hit so far
     is nearer than an obstacle's ``z_near`` by the margin is not intersected with it. Each
-    pixel keeps the least (ray parameter, surface id) key.
+    pixel keeps the least (ray parameter, surface id) key; ``key`` holds those of ``t`` and
+    ``pid`` (flat; updated in place).
     """
     W = t.shape[1]
-    key = _keys(t.ravel(), pid.ravel())
     params = _hit_params(prims, o, ids)
     slot = np.zeros(int(ids.max()) + 1, np.int64)
     for kind_ids, _ in params.values():
         slot[kind_ids] = np.arange(len(kind_ids))
+    row_of = slot[ids]  # each obstacle's row in its kind's parameters
     kind_of = prims.obs.kind[ids - 1]
     kind_of = np.where(kind_of == _TARGET, _CYLINDER, kind_of)
+    id_key = ids.astype(np.int64) + 1
+    # the margin depth's key (float32 bits, shifted): a pixel's key below it holds a hit
+    # nearer than any of the obstacle's
+    margin = np.float32(_OCCLUSION_MARGIN) * z_near.astype(np.float32)
+    far_key = margin.view(np.int32).astype(np.int64) << _ID_BITS
     bounds = [0, *(b for b in np.cumsum(_PASSES) if b < len(ids)), len(ids)]
+    rays = (d[0].ravel(), d[1].ravel(), d[2].ravel())
     for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
-        flat, owner = _pixels(rects[lo:hi], W)
-        owner += lo
-        t_now = (key[flat] >> _ID_BITS).astype(np.int32).view(np.float32)
-        keep = t_now >= _OCCLUSION_MARGIN * z_near[owner]
-        flat, who = flat[keep], owner[keep]
-        ti = np.empty(len(flat), np.float32)
-        for kind, (_, p) in params.items():
-            m = np.flatnonzero(kind_of[who] == kind)
-            if m.size:
-                f = flat[m]
-                ti[m] = _KERNELS[kind](_take(p, slot[ids[who[m]]]), d[0].ravel()[f],
-                                       d[1].ravel()[f], d[2].ravel()[f])
-        np.minimum.at(key, flat, _keys(ti, ids[who]))
-    t.ravel()[:] = (key >> _ID_BITS).astype(np.int32).view(np.float32)
-    pid.ravel()[:] = ((key & ((1 << _ID_BITS) - 1)) - 1).astype(pid.dtype)
+        # pixels come rectangle by rectangle: an obstacle's values are repeated, not gathered
+        flat, area = _pixels(rects[lo:hi], W)
+        keep = key.take(flat) >= np.repeat(far_key[lo:hi], area)
+        n_kept = np.add.reduceat(keep, np.cumsum(area) - area, dtype=np.int64)  # areas > 0
+        flat = flat[keep]
+        ti = _pass_hits(params, kind_of[lo:hi], row_of[lo:hi], n_kept, flat, rays)
+        keys = (ti.view(np.int32).astype(np.int64) << _ID_BITS) | np.repeat(id_key[lo:hi], n_kept)
+        np.minimum.at(key, flat, keys)
+    rows = slice(int(rects[:, 0].min()) * W, int(rects[:, 1].max()) * W)  # the rest as it was
+    t.ravel()[rows] = (key[rows] >> _ID_BITS).astype(np.int32).view(np.float32)
+    pid.ravel()[rows] = ((key[rows] & ((1 << _ID_BITS) - 1)) - 1).astype(pid.dtype)
+
+
+def _pass_hits(params: dict[int, tuple[NDArray, _Params]], kind_of: NDArray, row_of: NDArray,
+               n_kept: NDArray, flat: NDArray, rays: tuple[NDArray, NDArray, NDArray]
+               ) -> NDArray:
+    """Float32 ray parameters of one pass's pixels ``flat`` on their obstacles.
+
+    The pass's obstacles have kinds ``kind_of``, rows ``row_of`` in their kind's ``params``
+    and ``n_kept`` pixels each, in order; ``rays`` are the flat pixel rays.
+    """
+    dx, dy, dz = rays
+    if len(params) == 1:  # one kind: each obstacle's parameters repeated over its pixels
+        kind, (_, p) = next(iter(params.items()))
+        return _KERNELS[kind](tuple(np.repeat(a[row_of], n_kept) for a in p), dx.take(flat),
+                              dy.take(flat), dz.take(flat))
+    ti = np.empty(len(flat), np.float32)
+    who = np.repeat(np.arange(len(n_kept)), n_kept)
+    for kind, (_, p) in params.items():
+        m = np.flatnonzero(kind_of[who] == kind)
+        if m.size:
+            f = flat[m]
+            ti[m] = _KERNELS[kind](_take(p, row_of[who[m]]), dx.take(f), dy.take(f), dz.take(f))
+    return ti
 
 
 def _shade_obstacles(prims: _TurnedPrims, fr: _Frame, ids: NDArray, rects: NDArray,
@@ -398,19 +411,23 @@ def _shade_obstacles(prims: _TurnedPrims, fr: _Frame, ids: NDArray, rects: NDArr
         return coloured
     shaded = np.zeros(obs.n + 1, bool)
     shaded[ids[own]] = True
-    flat = np.flatnonzero(pid.ravel() >= 1)
-    flat = flat[~shaded[pid.ravel()[flat]]]
-    i_of = pid.ravel()[flat].astype(np.int64)
-    kind = obs.kind[i_of - 1]
+    W = t.shape[1]
+    lo = int(rects[:, 0].min()) * W  # obstacles' hits lie in their rectangles' rows
+    flat = lo + np.flatnonzero(pid.ravel()[lo:int(rects[:, 1].max()) * W] >= 1)
+    i_of = pid.ravel().take(flat).astype(np.int64)  # np.take: faster than fancy indexing
+    mine = ~shaded.take(i_of)
+    flat, i_of = flat[mine], i_of[mine]
+    kind = obs.kind.take(i_of - 1)
     g, fc = gray.ravel(), face.ravel()
     dd = tuple(a.ravel() for a in d)
     m = kind == _CYLINDER
     if np.any(m):
-        f, rows = flat[m], obs.row[i_of[m] - 1]
-        p = _cylinder_shading(fr.o, prims.xy[obs.cyl_anchor[rows]], obs.cyl_r[rows],
-                              obs.cyl_h[rows], obs.cyl_albedo[rows], np.float32)
-        val, cap = _cylinder_shade(p, (dd[0][f], dd[1][f], dd[2][f]), t.ravel()[f], fr.light,
-                                   cfg)
+        f, rows = flat[m], obs.row.take(i_of[m] - 1)
+        # every cylinder's parameters, then each pixel's row: the same numbers, fewer of them
+        p = _take(_cylinder_shading(fr.o, prims.xy[obs.cyl_anchor], obs.cyl_r, obs.cyl_h,
+                                    obs.cyl_albedo, np.float32), rows)
+        val, cap = _cylinder_shade(p, (dd[0].take(f), dd[1].take(f), dd[2].take(f)),
+                                   t.ravel().take(f), fr.light, cfg)
         g[f], fc[f] = val, i_of[m].astype(np.int32) * _MAX_FACES + cap
     for i in np.unique(i_of[~m]).tolist():
         f = flat[i_of == i]
@@ -435,8 +452,8 @@ def _shade_one(prim: _Prim, i: int, rect: NDArray, fr: _Frame,
         return None
     t_sl = np.where(mine, t[sl], 0)
     val, fc = prim.shade_soa(fr.o, (d[0][sl], d[1][sl], d[2][sl]), t_sl, fr.light, cfg)
-    gray[sl] = np.where(mine, val, gray[sl])
-    face[sl] = np.where(mine, i * _MAX_FACES + fc, face[sl])
+    np.copyto(gray[sl], val, where=mine)
+    np.copyto(face[sl], i * _MAX_FACES + fc, where=mine)
     if not isinstance(prim, _Cylinder) or prim.name != "target":  # the one RGB obstacle
         return None
     vv, uu = np.nonzero(mine)

@@ -21,6 +21,7 @@ from lasercal.frames import rotation_z
 from lasercal.scene import World
 from lasercal.sim.render.batch import (
     _exact_hits,
+    _keys,
     _Obstacles,
     _shade_obstacles,
     _trace_obstacles,
@@ -47,6 +48,7 @@ class _FloorRays:
     pid: NDArray  # (H, W) 0 on the floor, -1 elsewhere
     gray: NDArray  # (H, W) float32 ambient radiance
     face: NDArray  # (H, W) face id
+    trace_key: NDArray  # (H * W,) the floor's hits as trace keys (:func:`~.batch._keys`)
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +59,7 @@ class _SheetBand:
     nd: NDArray  # (H, W) ray . plane normal
     t_sheet: NDArray  # (H, W) float32 ray parameter on the plane (inf: none)
     tol: NDArray  # (H, W) float32: |t - t_sheet| < tol <=> within band_sigmas half-widths
+    span: slice  # flat pixel indices from the first to the last with tol > 0 (the others: 0)
 
 
 class _FastWorld:
@@ -94,15 +97,13 @@ class _FastWorld:
         rng_speckle, rng_noise = rng.spawn(2)
         lit = np.zeros(H * W, bool)
         shadow = np.zeros(H * W, bool)
-        sdist = np.full(H * W, np.nan, dtype=np.float32)
+        sdist = None  # the sheet distance map: with the laser on and stripe truth asked for
         if fr.laser is not None:
-            s_map, b_idx, las = self._laser(fr, prims, c, t, pid, shadow, stripe_truth)
-            if s_map is not None:
-                sdist = s_map
+            sdist, b_idx, las = self._laser(fr, prims, c, t, pid, shadow, stripe_truth)
             lit[b_idx] = las[:, 0] >= cfg.lit_threshold
             colour.append(self._laser_colour(b_idx, las, rng_speckle))
         image = self._sensor.image(gray, colour, rng_noise)
-        if fr.laser is None or not stripe_truth:
+        if sdist is None:
             s_uv, s_p, orient = _no_stripe()
         else:
             s_uv, s_p, orient = _stripe_truth(fr, self.field, sdist.ravel(), face.ravel(), pid,
@@ -131,7 +132,8 @@ class _FastWorld:
         if self.cull:
             seen = np.flatnonzero((rects[:, 1] > rects[:, 0]) & (rects[:, 3] > rects[:, 2]))
             if seen.size:
-                _trace_obstacles(prims, fr.o, seen + 1, rects[seen], z_near[seen], c.d, t, pid)
+                _trace_obstacles(prims, fr.o, seen + 1, rects[seen], z_near[seen], c.d, t, pid,
+                                 c.trace_key)
             coloured = _shade_obstacles(prims, fr, seen + 1, rects[seen], c.d, t, pid, gray,
                                         face, self.config)
         else:
@@ -182,7 +184,7 @@ class _FastWorld:
         near = np.flatnonzero(self.field.sees(*obs.spheres(xy), R_S, o_S))
         corners = obs.corners(xy, psi, near)
         rects = np.zeros((obs.n, 4), np.int64)
-        rects[near] = self.field.hull_rects(corners, R_S, o_S)
+        rects[near] = self.field.hull_rects(corners, R_S, o_S, centres=True)
         z_near = np.full(obs.n, np.inf)
         z_near[near] = ((corners - o_S) @ R_S)[..., 2].min(axis=1)
         lo, hi = obs.boxes(xy, psi)
@@ -197,7 +199,8 @@ class _FastWorld:
                     ) -> _FloorRays:
         key = (oz, floor_albedo, light_z)
         old = self._floor
-        if old is not None and old.key == key and np.allclose(old.R, R_rest, rtol=0, atol=1e-9):
+        # np.allclose(old.R, R_rest, rtol=0, atol=1e-9), faster
+        if old is not None and old.key == key and np.abs(old.R - R_rest).max() <= 1e-9:
             return old
         H, W = self.field.camera.height, self.field.camera.width
         d = _mul(self.field.centres, R_rest.T)
@@ -208,7 +211,8 @@ class _FastWorld:
         floor_val = floor_albedo * (cfg.ambient + cfg.light * max(light_z, 0.0))
         gray = np.where(pid == 0, floor_val, cfg.background).astype(np.float32)
         face = np.where(pid == 0, 0, -1).astype(np.int32)
-        self._floor = _FloorRays(key, R_rest.copy(), (dx, dy, dz), t, pid, gray, face)
+        self._floor = _FloorRays(key, R_rest.copy(), (dx, dy, dz), t, pid, gray, face,
+                                 _keys(t.ravel(), pid.ravel()))
         return self._floor
 
     def _sheet_band(self, sp: LaserSpec) -> _SheetBand:
@@ -222,8 +226,10 @@ class _FastWorld:
             t_sheet = np.where(nd * sp.plane.k > 0, sp.plane.k / nd, np.inf)
             w = sp.half_width(t_sheet * self._rnorm + np.linalg.norm(np.asarray(sp.origin_cam)))
             tol = 1.05 * cfg.band_sigmas * w / np.abs(nd)  # |s| < band w <=> |t - t_s| < tol
-        self._band = _SheetBand(key, nd, t_sheet.astype(np.float32),
-                                np.where(np.isfinite(tol), tol, 0).astype(np.float32))
+        tol = np.where(np.isfinite(tol), tol, 0).astype(np.float32)
+        live = np.flatnonzero(tol > 0)
+        span = slice(int(live[0]), int(live[-1]) + 1) if live.size else slice(0, 0)
+        self._band = _SheetBand(key, nd, t_sheet.astype(np.float32), tol, span)
         return self._band
 
     def _laser(self, fr: _Frame, prims: _TurnedPrims, c: _FloorRays, t: NDArray, pid: NDArray,
@@ -236,13 +242,14 @@ class _FastWorld:
         sp = fr.laser
         assert sp is not None
         band_c = self._sheet_band(sp)
+        span = band_c.span  # no pixel outside is in the band (tol 0)
         with np.errstate(invalid="ignore"):
-            band = np.abs(t - band_c.t_sheet) < band_c.tol
+            band = np.abs(t.ravel()[span] - band_c.t_sheet.ravel()[span]) < band_c.tol.ravel()[span]
         s = None
         if want_sdist:
             with np.errstate(invalid="ignore", over="ignore"):
                 s = t * band_c.nd - np.float32(sp.plane.k)
-        b_idx = np.flatnonzero(band)
+        b_idx = span.start + np.flatnonzero(band)
         pid_b = pid.ravel()[b_idx].astype(np.int64)
         d_b = np.column_stack([a.ravel()[b_idx] for a in c.d]).astype(np.float64)
         t_b = _exact_hits(prims, fr, pid_b, d_b)
@@ -257,8 +264,10 @@ class _FastWorld:
         if cfg.speckle_contrast > 0 and b_idx.size:
             vb, ub = np.divmod(b_idx, W)
             v0, u0 = vb.min(), ub.min()
-            fac = _speckle_factor((vb.max() - v0 + 1, ub.max() - u0 + 1), cfg, rng_speckle)
-            las = las * fac[vb - v0, ub - u0][:, None]
+            w = ub.max() - u0 + 1
+            fac = _speckle_factor((vb.max() - v0 + 1, w), cfg, rng_speckle,
+                                  at=(vb - v0) * w + (ub - u0))
+            las = las * fac[:, None]
         keep = las[:, 0] > 0
         return b_idx[keep], las[keep].astype(np.float32)
 

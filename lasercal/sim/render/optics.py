@@ -165,6 +165,15 @@ class _RayField:
                                                 int(row[3]))
         return rects
 
+    def _outline_px(self, lo: NDArray, hi: NDArray) -> NDArray:
+        """Camera-model pixels of the outlines of rectangles (m, 2) in normalised coordinates.
+
+        Their corners where lines stay lines (the pinhole's matrix), else 17 points a side.
+        """
+        if self._lines:
+            return _corners_px(self.camera, lo, hi)
+        return self.camera.project(_outlines(lo, hi, 17))
+
     def sees(self, centres: NDArray, radii: NDArray, R_S_cam: NDArray, o: NDArray
              ) -> NDArray[np.bool_]:
         """Which spheres some pixel ray could meet at a ray parameter t > 0.
@@ -192,14 +201,15 @@ class _RayField:
             out |= dist / np.hypot(1.0, k) < -radii
         return ~out
 
-    def hull_rects(self, corners: NDArray, R_S_cam: NDArray, o: NDArray, *, clip: bool = True
-                   ) -> NDArray[np.int64]:
+    def hull_rects(self, corners: NDArray, R_S_cam: NDArray, o: NDArray, *, clip: bool = True,
+                   centres: bool = False) -> NDArray[np.int64]:
         """Pixel rectangles holding the images of convex hulls, one ``(v0, v1, u0, u1)`` each.
 
         The bounding box of the projected corners in undistorted normalised coordinates holds a
         hull's image exactly (perspective keeps convex hulls); its outline, 17 points a side
         (its corners where lines stay lines), is then distorted and tilted (one projection call
-        for all hulls) and grown by 3-4 pixels. Pixel rays
+        for all hulls) and grown by 3-4 pixels; by one pixel with ``centres`` where lines stay
+        lines (the corners bound the image exactly). Pixel rays
         (z = 1 in frame C) meet a point at z = t, so a hull wholly behind the camera (every
         corner at z < -1 mm) holds no hit at t > 0: with ``clip`` it gets the empty rectangle
         ``(0, 0, 0, 0)``, and a hull reaching behind the camera is clipped at z = 0: its corners
@@ -216,6 +226,9 @@ class _RayField:
             False: a hull with a corner at z <= 1 mm gets the row ``(-1, -1, -1, -1)``
             (every pixel); with ``clip`` only a hull lying within 1 mm of z = 0 does, as
             ``(0, H, 0, W)``.
+        centres : bool
+            Only the pixel centres' rays will be traced in the rectangles (no sub-pixel
+            samples).
 
         Returns
         -------
@@ -229,17 +242,24 @@ class _RayField:
         x0, x1, y0, y1 = self._xy_lim
         lo = np.maximum(lo, (x0, y0))
         hi = np.minimum(hi, (x1, y1))
-        seen = ~full & np.all(lo <= hi, axis=1)
+        seen = ~full & (lo[:, 0] <= hi[:, 0]) & (lo[:, 1] <= hi[:, 1])
         out[full] = (0, H, 0, W) if clip else -1
         if np.any(seen):
-            uv = self.warp(self.camera.project(_outlines(lo[seen], hi[seen], 2 if self._lines
-                                                         else 17)))
+            uv = self.warp(self._outline_px(lo[seen], hi[seen]))
             uv = uv.reshape(int(np.count_nonzero(seen)), -1, 2)
-            lo_uv = np.floor(uv.min(axis=1)).astype(np.int64) - 3
-            hi_uv = np.ceil(uv.max(axis=1)).astype(np.int64) + 4
+            grow = 1 if centres and self._lines else 3
+            lo_uv = np.floor(uv.min(axis=1)).astype(np.int64) - grow
+            hi_uv = np.ceil(uv.max(axis=1)).astype(np.int64) + grow + 1
             out[seen] = np.column_stack([np.maximum(lo_uv[:, 1], 0), np.minimum(hi_uv[:, 1], H),
                                          np.maximum(lo_uv[:, 0], 0), np.minimum(hi_uv[:, 0], W)])
         return out
+
+
+def _corners_px(camera: Camera, lo: NDArray, hi: NDArray) -> NDArray:
+    """Pixels (m 4, 2) of the corners of rectangles (m, 2) in normalised coordinates, no lens."""
+    x = np.column_stack([lo[:, 0], hi[:, 0], lo[:, 0], hi[:, 0]]).ravel()
+    y = np.column_stack([lo[:, 1], lo[:, 1], hi[:, 1], hi[:, 1]]).ravel()
+    return np.column_stack([camera.fx * x + camera.cx, camera.fy * y + camera.cy])
 
 
 def _outlines(lo: NDArray, hi: NDArray, n: int) -> NDArray:
@@ -263,14 +283,17 @@ def _hull_box(p: NDArray, *, clip: bool) -> tuple[NDArray, NDArray, NDArray]:
     z = p[..., 2]
     front = z > 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        xy = p[..., :2] / z[..., None]
-    lo = np.where(front[..., None], xy, np.inf).min(axis=1)
-    hi = np.where(front[..., None], xy, -np.inf).max(axis=1)
-    near = np.any(z <= 1e-3, axis=1)
+        x, y = p[..., 0] / z, p[..., 1] / z  # (n, k) each: numpy reduces the last axis fastest
+    lo = np.column_stack([np.where(front, x, np.inf).min(axis=1),
+                          np.where(front, y, np.inf).min(axis=1)])
+    hi = np.column_stack([np.where(front, x, -np.inf).max(axis=1),
+                          np.where(front, y, -np.inf).max(axis=1)])
+    z_lo, z_hi = z.min(axis=1), z.max(axis=1)  # faster than any / all along the short axis
+    near = z_lo <= 1e-3
     if not clip:
         return lo, hi, near
-    ahead = np.any(z > 1e-3, axis=1)
-    behind = np.all(z < -1e-3, axis=1)
+    ahead = z_hi > 1e-3
+    behind = z_hi < -1e-3
     lo[behind], hi[behind] = np.inf, -np.inf
     for i in np.flatnonzero(near & ahead):
         # where each edge (any pair of corners spans the hull's edges) crosses z = 0

@@ -216,15 +216,25 @@ class _Cylinder:
         return _cylinder_shade(p, d, t, light, cfg)
 
     def surface(self, p: NDArray, d: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-        rel = p[:, :2] - self.c
-        rho = np.sqrt(_rowdot(rel, rel))
-        cap = np.abs(p[:, 2] - self.height) < np.abs(rho - self.r)
-        n = np.zeros_like(p)
-        with np.errstate(invalid="ignore"):  # rows of rays that missed are NaN; masked later
-            n[:, :2] = rel / np.maximum(rho, 1e-12)[:, None]
-        n[cap] = (0.0, 0.0, 1.0)
-        albedo = np.broadcast_to(self.albedo.astype(p.dtype), p.shape).copy()
-        return n, albedo, cap.astype(np.int16)
+        return _cylinder_surface(p, self.c, self.r, self.height, self.albedo)
+
+
+def _cylinder_surface(p: NDArray, c: NDArray, r: float | NDArray, height: float | NDArray,
+                      albedo: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Normals, RGB albedos and faces (0 side, 1 cap) of points ``p`` (N, 3) on cylinders.
+
+    The cylinders' centres ``c``, radii, heights and albedos: one cylinder's, or one per point
+    ((N, 2), (N,), (N,), (N, 3)).
+    """
+    rel = p[:, :2] - c
+    rho = np.sqrt(_rowdot(rel, rel))
+    cap = np.abs(p[:, 2] - height) < np.abs(rho - r)
+    n = np.zeros_like(p)
+    with np.errstate(invalid="ignore"):  # rows of rays that missed are NaN; masked later
+        n[:, :2] = rel / np.maximum(rho, 1e-12)[:, None]
+    n[cap] = (0.0, 0.0, 1.0)
+    albedo = np.broadcast_to(albedo.astype(p.dtype), p.shape).copy()
+    return n, albedo, cap.astype(np.int16)
 
 
 class _Wall:
@@ -280,7 +290,7 @@ _Params = tuple[NDArray, ...]
 
 def _take(p: _Params, idx: NDArray) -> _Params:
     """The rows ``idx`` of a kind's parameters (one obstacle per ray)."""
-    return tuple(a[idx] for a in p)
+    return tuple(a.take(idx) for a in p)  # np.take: faster than fancy indexing
 
 
 def _box_params(o: NDArray, c: NDArray, h: NDArray, co: NDArray, si: NDArray,
@@ -328,15 +338,32 @@ def _cylinder_hit(p: _Params, dx: NDArray, dy: NDArray, dz: NDArray) -> NDArray:
     f = dx.dtype.type
     a = dx * dx + dy * dy
     b = dx * ox + dy * oy
-    disc = b * b - a * cc
+    # in place where the arrays have their final shape: the same operations, fewer arrays
+    disc = b * b
+    disc -= a * cc
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t_side = (-b - np.sqrt(np.maximum(disc, 0))) / a
-        z = oz + t_side * dz
-        t_side = np.where((disc >= 0) & (z >= 0) & (z <= h) & (t_side > 0), t_side, f(np.inf))
+        t_side = np.negative(b)
+        t_side -= np.sqrt(np.maximum(disc, 0))
+        t_side /= a
+        z = t_side * dz
+        z += oz
+        ok = disc >= 0
+        ok &= z >= 0
+        ok &= z <= h
+        ok &= t_side > 0
+        np.copyto(t_side, f(np.inf), where=~ok)
         t_cap = hz / dz
-        px, py = ox + t_cap * dx, oy + t_cap * dy
-        t_cap = np.where((px * px + py * py <= r2) & (t_cap > 0), t_cap, f(np.inf))
-    return np.minimum(t_side, t_cap)
+        px = t_cap * dx
+        px += ox
+        py = t_cap * dy
+        py += oy
+        px *= px
+        py *= py
+        px += py
+        cap = px <= r2
+        cap &= t_cap > 0
+        np.copyto(t_cap, f(np.inf), where=~cap)
+    return np.minimum(t_side, t_cap, out=t_side)
 
 
 def _cylinder_shading(o: NDArray, c: NDArray, r: NDArray, height: NDArray, albedo: NDArray,

@@ -22,6 +22,7 @@ from lasercal.sim.render.primitives import (
     _Cylinder,
     _cylinder_hit,
     _cylinder_params,
+    _cylinder_surface,
     _Floor,
     _mul,
     _Prim,
@@ -99,11 +100,11 @@ def _sheet_distance(fr: _Frame, o: NDArray, d: NDArray, t: NDArray, pid: NDArray
     if fr.laser is None:
         return sdist, band
     hit = np.flatnonzero(pid >= 0)
-    dh = d[hit]
-    s = (t[hit] * _mul(dh, fr.n) + (o - fr.e) @ fr.n).astype(np.float64)
+    dh, th = (d, t) if hit.size == len(d) else (d[hit], t[hit])  # all hit: no copies
+    s = (th * _mul(dh, fr.n) + (o - fr.e) @ fr.n).astype(np.float64)
     sdist[hit] = s
     sp = fr.laser
-    rng_max = t[hit] * np.sqrt(_rowdot(dh, dh)) + np.linalg.norm(fr.e - fr.o)
+    rng_max = th * np.sqrt(_rowdot(dh, dh)) + np.linalg.norm(fr.e - fr.o)
     band[hit] = np.abs(s) < cfg.band_sigmas * (sp.thickness_m + sp.divergence_rad * rng_max)
     return sdist, band
 
@@ -158,7 +159,12 @@ def _sheet_light(fr: _Frame, d: NDArray, t: NDArray, pid: NDArray, cfg: RenderCo
     shadow = np.zeros(len(d), bool)
     _, band = _sheet_distance(fr, fr.o, d, t, pid, cfg)
     near: list[tuple[NDArray, ...]] = []
-    for i in np.unique(pid[band]).tolist():
+    ids = np.unique(pid[band]).tolist()
+    cylinders = [i for i in ids if isinstance(fr.prims[i], _Cylinder)]
+    if len(cylinders) > 1:  # their points at once: the same numbers as each one's surface
+        near.append(_near_cylinders(fr, d, t, band, pid, cylinders))
+        ids = [i for i in ids if i not in cylinders]
+    for i in ids:
         idx = np.flatnonzero(band & (pid == i))
         d_i, t_i = d[idx], t[idx]
         nrm, alb, _ = fr.prims[i].surface(fr.o + t_i[:, None] * d_i, d_i)
@@ -171,6 +177,28 @@ def _sheet_light(fr: _Frame, d: NDArray, t: NDArray, pid: NDArray, cfg: RenderCo
         las[idx_b] = a_b * np.asarray(fr.laser.color_rgb) * e_las[:, None]
         shadow[idx_b] = shadow_b
     return las, shadow
+
+
+def _near_cylinders(fr: _Frame, d: NDArray, t: NDArray, band: NDArray, pid: NDArray,
+                    ids: list[int]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """:func:`_sheet_light`'s indices, points, normals and albedos of cylinders ``ids``' hits.
+
+    Each point's cylinder is looked up (the numbers its ``surface`` gives, all at once).
+    """
+    cyl = [p for p in (fr.prims[i] for i in ids) if isinstance(p, _Cylinder)]
+    assert len(cyl) == len(ids)  # the caller picked the cylinders
+    slot = np.full(len(fr.prims), -1)
+    slot[ids] = np.arange(len(ids))
+    idx = np.flatnonzero(band)  # hits (pid >= 0) only
+    idx = idx[slot[pid[idx]] >= 0]
+    k = slot[pid[idx]]
+    d_i, t_i = d[idx], t[idx]
+    nrm, alb, _ = _cylinder_surface(
+        fr.o + t_i[:, None] * d_i, np.array([c.c for c in cyl])[k],
+        np.array([c.r for c in cyl])[k], np.array([c.height for c in cyl])[k],
+        np.array([c.albedo for c in cyl])[k])
+    p_b = fr.o + np.where(np.isfinite(t_i), t_i, 0)[:, None] * d_i
+    return idx, p_b, nrm.astype(np.float64), alb
 
 
 def _in_fan(fr: _Frame, q: NDArray) -> NDArray:
@@ -192,10 +220,18 @@ def _occluded(fr: _Frame, q: NDArray) -> NDArray:
         return blocked
     seg_lo = np.minimum(fr.e, fr.e + q)
     seg_hi = np.maximum(fr.e, fr.e + q)
-    meets = np.all((fr.box_hi >= seg_lo.min(axis=0)) & (fr.box_lo <= seg_hi.max(axis=0)), axis=1)
-    cylinders: list[tuple[_Cylinder, NDArray]] = []
+    # the box of all segments, column by column (numpy reduces (N, 3) along axis 0 slowly)
+    a = [seg_lo[:, k].min() for k in range(3)]
+    b = [seg_hi[:, k].max() for k in range(3)]
+    lo_all, hi_all = fr.box_lo, fr.box_hi
+    meets = ((hi_all[:, 0] >= a[0]) & (lo_all[:, 0] <= b[0]) & (hi_all[:, 1] >= a[1])
+             & (lo_all[:, 1] <= b[1]) & (hi_all[:, 2] >= a[2]) & (lo_all[:, 2] <= b[2]))
+    cylinders: list[tuple[int, _Cylinder]] = []
     for i in np.flatnonzero(meets).tolist():
         prim, lo, hi = fr.prims[i], fr.box_lo[i], fr.box_hi[i]
+        if isinstance(prim, _Cylinder):
+            cylinders.append((i, prim))
+            continue
         if not np.all(np.isfinite(lo)):  # the floor: the emitter above it sees every point on
             if fr.e[2] > 0 and isinstance(prim, _Floor):  # or above it
                 continue
@@ -204,17 +240,32 @@ def _occluded(fr: _Frame, q: NDArray) -> NDArray:
             cand = np.flatnonzero((seg_hi[:, 0] >= lo[0]) & (seg_lo[:, 0] <= hi[0])
                                   & (seg_hi[:, 1] >= lo[1]) & (seg_lo[:, 1] <= hi[1])
                                   & (seg_hi[:, 2] >= lo[2]) & (seg_lo[:, 2] <= hi[2]))
-        if cand.size and isinstance(prim, _Cylinder):
-            cylinders.append((prim, cand))
-        elif cand.size:
+        if cand.size:
             t = prim.intersect(fr.e, q[cand])
             blocked[cand] |= (t > 1e-6) & (t < 1 - 1e-6)
     if cylinders:
-        seg = np.concatenate([c for _, c in cylinders])
-        owner = np.repeat(np.arange(len(cylinders)), [len(c) for _, c in cylinders])
-        p = _cylinder_params(fr.e, np.array([c.c for c, _ in cylinders]),
-                             np.array([c.r**2 for c, _ in cylinders]),
-                             np.array([c.height for c, _ in cylinders]), q.dtype)
+        blocked |= _cylinders_block(fr, q, seg_lo, seg_hi, cylinders)
+    return blocked
+
+
+def _cylinders_block(fr: _Frame, q: NDArray, seg_lo: NDArray, seg_hi: NDArray,
+                     cylinders: list[tuple[int, _Cylinder]]) -> NDArray:
+    """Segments (boxes ``seg_lo``, ``seg_hi``) blocked by the cylinders ``(index, prim)``.
+
+    Each cylinder against the segments whose box meets its box, all pairs in one call of the
+    hit kernel.
+    """
+    ids = [i for i, _ in cylinders]
+    lo, hi = fr.box_lo[ids][:, :, None], fr.box_hi[ids][:, :, None]  # (k, 3, 1)
+    meets = ((seg_hi[:, 0] >= lo[:, 0]) & (seg_lo[:, 0] <= hi[:, 0])
+             & (seg_hi[:, 1] >= lo[:, 1]) & (seg_lo[:, 1] <= hi[:, 1])
+             & (seg_hi[:, 2] >= lo[:, 2]) & (seg_lo[:, 2] <= hi[:, 2]))  # (k, N)
+    owner, seg = np.nonzero(meets)
+    blocked = np.zeros(len(q), bool)
+    if seg.size:
+        p = _cylinder_params(fr.e, np.array([c.c for _, c in cylinders]),
+                             np.array([c.r**2 for _, c in cylinders]),
+                             np.array([c.height for _, c in cylinders]), q.dtype)
         t = _cylinder_hit(_take(p, owner), q[seg, 0], q[seg, 1], q[seg, 2])
         blocked[seg[(t > 1e-6) & (t < 1 - 1e-6)]] = True
     return blocked
@@ -230,7 +281,7 @@ def _laser(fr: _Frame, p: NDArray, normal: NDArray, cfg: RenderConfig
     sp = fr.laser
     assert sp is not None
     q = p - fr.e
-    r = np.maximum(np.linalg.norm(q, axis=1), 0.05)
+    r = np.maximum(np.sqrt(_rowdot(q, q)), 0.05)  # np.linalg.norm's numbers, faster
     s = _mul(q, fr.n)
     w = sp.half_width(r)
     cos_i = np.maximum(_rowdot(normal, -q) / r, 0.0)

@@ -76,10 +76,14 @@ def test_a_dense_forest_renders_the_same():
         assert len(np.unique(a.surface_id)) > 8  # many cylinders in view, as intended
 
 
-def test_each_obstacle_lies_inside_its_pixel_rectangle():
+@pytest.mark.parametrize("camera", [Camera.ideal(160, 120, 150.0),
+                                    Camera.ideal(160, 120, 150.0, dist=[-0.2, 0.05, 0, 0, 0])],
+                         ids=["ideal", "distorted"])
+def test_each_obstacle_lies_inside_its_pixel_rectangle(camera):
     # the rectangles are the cull: an obstacle's pixels outside its rectangle would be lost
+    # (a pinhole's are grown by one pixel only, cylinders' drawn about an octagon)
     rng = np.random.default_rng(9)
-    _, reference = _pair(Camera.ideal(160, 120, 150.0, dist=[-0.2, 0.05, 0, 0, 0]))
+    _, reference = _pair(camera)
     fast = reference._fast
     assert fast is not None
     n_checked = 0

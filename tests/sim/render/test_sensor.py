@@ -55,3 +55,18 @@ def test_fast_mode_keeps_a_clipped_stripe_core_at_full_scale():
     # near-full-scale values are rare in both: only the flanks of the clipped core pass there
     for img in (q, red):
         assert np.sum((img >= 250) & (img < 255)) < 0.2 * np.sum(img == 255)
+
+
+def test_fast_sensor_noise_level_is_numpys_truncated_mean():
+    # OpenCV's mean stands in for numpy's float32 one only where both truncate alike; a mean
+    # just off an integer (where their rounding could differ) is numpy's
+    from lasercal.sim.render.sensor import _mean_level
+
+    rng = np.random.default_rng(2)
+    images = [rng.uniform(0, 255, (60, 80)).astype(np.float32) for _ in range(200)]
+    for level in (0.0, 17.0, 100.0, 254.0):  # means on an integer, and within 1e-4 of one
+        flat = np.full((60, 80), level, np.float32)
+        images += [flat, flat + np.float32(1e-4), flat - np.float32(1e-4) * (level > 0)]
+    images.append(np.full((60, 80), 255.0, np.float32))
+    for dn in images:
+        assert _mean_level(dn) == int(np.clip(dn.mean(), 0, 255))
