@@ -33,6 +33,7 @@ _Preset = Literal["default", "fast", "paper", "steger"]
 _Orientation = Literal["auto", "horizontal", "vertical"]
 _PRESETS: tuple[_Preset, ...] = ("default", "fast", "paper", "steger")
 _ORIENTATIONS: tuple[_Orientation, ...] = ("auto", "horizontal", "vertical")
+_OUTSIDE_CHECKS = 5  # frames with almost no stripe searched whole, at most (one detection each)
 
 
 def stripe_config(preset: str = "default", orientation: str | None = None) -> StripeConfig:
@@ -141,6 +142,7 @@ class FramePipeline:
         self._gray: tuple[int, str] = (0, "")  # grayscale frames seen by a colour detector, first
         self.n_outside_valid = 0  # valid points beyond the rig's valid-intrinsics region
         self._n_valid = 0
+        self._outside: tuple[int, int, str] = (0, 0, "")  # sparse frames checked, stripe outside
 
     @property
     def stripe_config(self) -> StripeConfig:
@@ -193,6 +195,7 @@ class FramePipeline:
         if config.color != "gray" and _is_grayscale(image):
             self._gray = (self._gray[0] + 1, self._gray[1] or name)
         det = detect_stripe(image, off=off, config=config, region=self.region)
+        self._check_outside(image, off, config, det, name)
         tri = self.triangulator(det.uv, sigma_px=det.sigma_px, frame=frame,
                                 orientation=det.orientation)
         if self.rig.valid_region_px is not None:
@@ -202,14 +205,42 @@ class FramePipeline:
                 ~inside_convex(uv, self.rig.valid_region_px)))
         return FrameResult(det, tri, self.mapper(det.orientation)(tri, frame=frame))
 
+    def _check_outside(self, image: NDArray[np.uint8], off: NDArray[np.uint8] | None,
+                       config: StripeConfig, det: StripeDetection, name: str) -> None:
+        """On the first few frames with almost no stripe in the region, search the whole frame.
+
+        A stripe found there but not in the region lies where the rig's laser sheet cannot
+        be: an image upside down, or a rig of another camera. :meth:`finish` says so.
+        """
+        checked, outside, first = self._outside
+        if self.region is None or checked >= _OUTSIDE_CHECKS:
+            return
+        r0, r1, c0, c1 = self.region
+        span = c1 - c0 if det.orientation == "horizontal" else r1 - r0
+        if len(det.uv) >= 0.1 * span:
+            return
+        whole = detect_stripe(image, off=off, config=config)
+        if len(whole.uv) >= max(3 * len(det.uv), 0.3 * span):
+            outside, first = outside + 1, first or name
+        self._outside = (checked + 1, outside, first)
+
     def finish(self) -> None:
         """Warn once about the run's grayscale frames and points; call after the last frame.
 
         A grayscale frame (one channel, or R = G = B) holds no colour, so a colour detector
         cannot tell the laser from white. One :class:`LasercalWarning` names the first such
-        frame and the count, rather than one per frame. Another counts the points outside the
-        rig's valid-intrinsics region (:attr:`n_outside_valid`).
+        frame and the count, rather than one per frame. Others count the points outside the
+        rig's valid-intrinsics region (:attr:`n_outside_valid`), and the frames whose stripe
+        lies outside the region the laser sheet can reach.
         """
+        checked, outside, first = self._outside
+        if outside:
+            warnings.warn(f"laser sheet: in {outside} of the {checked} frame(s) with almost no "
+                          f"stripe where the rig's laser plane can put it (first {first}), a "
+                          "stripe lies elsewhere in the image: is it upside down, or the rig "
+                          "another camera's? (--no-crop searches the whole image)",
+                          LasercalWarning, stacklevel=2)
+            self._outside = (0, 0, "")
         if self.n_outside_valid:
             warnings.warn(f"valid-intrinsics region: {self.n_outside_valid} of {self._n_valid} "
                           "points lie where the calibration saw no board corner; their depth "

@@ -130,3 +130,26 @@ def test_points_outside_the_valid_intrinsics_region_are_counted_and_warned_about
     assert 0 < right < n and left.n_outside_valid == right
     with pytest.warns(LasercalWarning, match=f"{right} of {n} points lie where the calibration"):
         left.finish()
+
+
+def test_a_stripe_outside_the_sheets_region_is_warned_about_once():
+    from lasercal.errors import LasercalWarning
+
+    img = _image(BOX, np.random.default_rng(6))
+    upside_down = np.ascontiguousarray(img[::-1, ::-1])
+    pipe = FramePipeline(RIG)
+    for k in range(8):
+        det, _, _ = pipe(upside_down, name=f"flip{k}.png")
+        assert len(det) < 10                 # the sheet's region holds no stripe
+    with pytest.warns(LasercalWarning, match=r"in 5 of the 5 frame\(s\) .*first flip0.png.*"
+                      "upside down"):
+        pipe.finish()
+    # upright frames, or a pipeline searching the whole image, raise nothing
+    import warnings
+
+    for good in (FramePipeline(RIG), FramePipeline(RIG, crop_to_plane=False)):
+        good(img)
+        good(upside_down if good.region is None else img)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            good.finish()
