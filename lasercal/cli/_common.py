@@ -157,8 +157,13 @@ def progress(items: Iterable[T], *, total: int | None, label: str, quiet: bool) 
     Yields
     ------
     The items of ``items``.
+
+    Notes
+    -----
+    Without a terminal on stderr (a log file, a pipe) there is no bar either: rich cannot draw
+    one there, and its transient bar would leave a blank line before the command's output.
     """
-    if quiet:
+    if quiet or not err_console.is_terminal:
         yield from items
         return
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),

@@ -106,6 +106,19 @@ def test_progress_labels_are_escaped():
     assert "[bold]x[/bold].png" in buf.getvalue()
 
 
+def test_progress_writes_nothing_without_a_terminal():
+    from lasercal.cli import _common
+
+    buf = io.StringIO()
+    saved = _common.err_console
+    _common.err_console = Console(file=buf, force_terminal=False, width=80)
+    try:
+        assert list(progress([1, 2], total=2, label="frames", quiet=False)) == [1, 2]
+    finally:
+        _common.err_console = saved
+    assert buf.getvalue() == ""     # rich's transient bar would leave a blank line here
+
+
 def test_stdout_prints_user_text_without_markup(capsys):
     from lasercal.cli._common import console
 
