@@ -45,12 +45,14 @@ def plot_birdseye(ax: Any, fm: FrameMap | None, *, title: str | None = None) -> 
     if fm is not None:
         for i, o in enumerate(fm.obstacles):
             c = f"C{i % 10}"
-            ax.plot([-o.left_m, -o.right_m], [o.near_m, o.near_m], color=c, linewidth=3)
+            ax.plot([-o.left_m, -o.right_m], [o.near_m, o.near_m], color=c, linewidth=3,
+                    label="obstacle at its nearest (w: width)" if i == 0 else None)
             for y, cut in ((o.left_m, o.left_cut), (o.right_m, o.right_cut)):
                 ax.plot([-y, -y], [0, o.near_m], color=c, linewidth=0.8,
                         linestyle="--" if cut else ":")
-            ax.annotate(f"{o.width_m:.2f} m", (-(o.left_m + o.right_m) / 2, o.near_m),
-                        textcoords="offset points", xytext=(0, 6), ha="center", fontsize=8)
+        for x, y, lift, width in _width_labels(fm.obstacles):
+            ax.annotate(f"w {width:.2f} m", (x, y), textcoords="offset points",
+                        xytext=(0, 6 + lift), ha="center", fontsize=8)
         if np.isfinite(fm.free_range_m):
             b = np.linspace(fm.scan_bearing_rad.min(), fm.scan_bearing_rad.max(), 100)
             ax.plot(-fm.free_range_m * np.sin(b), fm.free_range_m * np.cos(b), color="tab:green",
@@ -62,6 +64,21 @@ def plot_birdseye(ax: Any, fm: FrameMap | None, *, title: str | None = None) -> 
     ax.legend(loc="lower right", fontsize=7)
     ax.set_title(title or ("local map" if fm is None else f"local map, frame {fm.frame}"))
     return ax
+
+
+def _width_labels(obstacles: Any) -> list[tuple[float, float, float, float]]:
+    """Each obstacle's width label: plot x, y, lift (points) and width (m).
+
+    A label within 0.15 m across and 0.3 m in range of the previous one (left to right) is
+    lifted 10 points above it, so that neighbouring labels do not overlap.
+    """
+    out: list[tuple[float, float, float, float]] = []
+    for o in sorted(obstacles, key=lambda o: -(o.left_m + o.right_m)):
+        x, y, lift = -(o.left_m + o.right_m) / 2, o.near_m, 0.0
+        if out and abs(x - out[-1][0]) < 0.15 and abs(y - out[-1][1]) < 0.3:
+            lift = out[-1][2] + 10.0
+        out.append((x, y, lift, o.width_m))
+    return out
 
 
 def plot_world_map(ax: Any, rec: Reconstruction, *, title: str | None = None) -> Any:
