@@ -234,6 +234,8 @@ def alternative_board_sizes(
     Returns
     -------
     list of (cols, rows)
+        Found sizes, those as wide as ``board`` first (a board found both ways round is named
+        once, the way ``board`` is given).
     """
     gray = to_gray(image)
     c, r = board.cols, board.rows
@@ -245,7 +247,13 @@ def alternative_board_sizes(
         ok, _ = cv2.findChessboardCorners(gray, size, flags=flags)
         if ok:
             found.append(size)
-    return found
+    wide = c >= r
+
+    def same_way(size: tuple[int, int]) -> bool:
+        return (size[0] >= size[1]) == wide
+
+    found = [s for s in found if same_way(s) or (s[1], s[0]) not in found]
+    return sorted(found, key=lambda s: not same_way(s))
 
 
 _CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE

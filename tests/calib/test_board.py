@@ -131,7 +131,10 @@ def test_no_board_gives_none_and_the_hint_finds_the_right_size(views):
     assert detect_board(blank, BOARD) is None
     wrong = Checkerboard(10, 7, 0.025)  # squares counted instead of inner corners
     assert detect_board(views[0].image, wrong, config=BoardConfig(detector="classic")) is None
-    assert (9, 6) in alternative_board_sizes(views[0].image, wrong)
+    # the board is found as 9x6 and as 6x9; the hint names it once, as wide as it was given
+    assert alternative_board_sizes(views[0].image, wrong)[0] == (9, 6)
+    assert (6, 9) not in alternative_board_sizes(views[0].image, wrong)
+    assert alternative_board_sizes(views[0].image, Checkerboard(7, 10, 0.025))[0] == (6, 9)
 
 
 def test_to_gray_accepts_gray_colour_and_refuses_non_images():
