@@ -255,13 +255,14 @@ def _laser_rows(las: dict[str, Any] | None) -> list[tuple[str, str, str]]:
         return []
     std = las.get("std", {})
     rows = []
-    for key, unit, scale in (("tilt_deg", "deg", 1.0), ("baseline_m", "mm", 1e3),
-                             ("roll_deg", "deg", 1.0), ("v0_px", "px", 1.0),
-                             ("b_px_m", "px m", 1.0), ("rms_mm", "mm", 1.0),
-                             ("max_mm", "mm", 1.0), ("loo_miss_px", "px", 1.0)):
+    for key, label, unit, scale in (
+            ("tilt_deg", "tilt", "deg", 1.0), ("baseline_m", "baseline", "mm", 1e3),
+            ("roll_deg", "roll", "deg", 1.0), ("v0_px", "v0 (row = v0 + B / z)", "px", 1.0),
+            ("b_px_m", "B (row = v0 + B / z)", "px·m", 1.0), ("rms_mm", "rms", "mm", 1.0),
+            ("max_mm", "max", "mm", 1.0), ("loo_miss_px", "loo_miss", "px", 1.0)):
         if isinstance(las.get(key), (int, float)):
             sig = std.get(key)
-            rows.append((f"laser {key.rsplit('_', 1)[0]}", f"{las[key] * scale:.3f} {unit}",
+            rows.append((f"laser {label}", f"{las[key] * scale:.3f} {unit}",
                          "" if sig is None else f"{sig * scale:.3g}"))
     rows += _known_rows(las)
     if las.get("laser_color"):

@@ -178,6 +178,10 @@ def test_typed_rows_still_work_and_report_the_offset(app, tmp_path):
     assert las["model"] == "image_row" and las["offset_rule"].startswith("fitted (5 distinct")
     assert las["labels"][2] == "distances[179]" and len(las["loo_mm"]) == 6
     assert las["baseline_m"] < 0  # the laser above the camera there
+    # the table says what B is, in pixel-metres
+    shown = _invoke(app, "--known-distances", calib, "--hfov-deg", "60", "-o",
+                    tmp_path / "again.yaml").stdout
+    assert "laser B (row = v0 + B / z)" in shown and "px·m" in shown
 
 
 def test_help_documents_both_formats(app):
