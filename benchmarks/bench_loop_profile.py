@@ -195,6 +195,17 @@ def print_row(r):
 
 def run_before(rev, args):
     """The same runs on the code of a git revision or a folder, in a subprocess."""
+    return run_other_code(rev, __file__, ["--worlds", args.worlds, "--sensors", args.sensors,
+                                          "--planners", args.planners,
+                                          "--time-limit", str(args.time_limit)])
+
+
+def run_other_code(rev, script, script_args):
+    """``script script_args --json OUT`` on the code of a git revision or a folder; OUT read.
+
+    The revision's ``lasercal`` is exported with ``git archive`` and put first on the
+    subprocess's ``PYTHONPATH``; a folder holding a ``lasercal`` package is used as it is.
+    """
     with tempfile.TemporaryDirectory() as tmp:
         code = Path(rev)
         if not (code / "lasercal" / "__init__.py").is_file():
@@ -203,11 +214,8 @@ def run_before(rev, args):
             subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
             code = Path(tmp)
         out = Path(tmp) / "before.json"
-        cmd = [sys.executable, __file__, "--worlds", args.worlds, "--sensors", args.sensors,
-               "--planners", args.planners, "--time-limit", str(args.time_limit),
-               "--json", str(out)]
-        env = {**os.environ, "PYTHONPATH": str(code)}
-        subprocess.run(cmd, check=True, env=env)
+        subprocess.run([sys.executable, str(script), *script_args, "--json", str(out)],
+                       check=True, env={**os.environ, "PYTHONPATH": str(code)})
         return json.loads(out.read_text())
 
 

@@ -25,23 +25,19 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_loop_profile import SHARED_DATA, barn_world  # noqa: E402
+from bench_loop_profile import SHARED_DATA, barn_world, run_other_code  # noqa: E402
 
 from lasercal.io.worldfile import load_world  # noqa: E402
 from lasercal.sim import loop  # noqa: E402
 from lasercal.sim.random_worlds import random_world  # noqa: E402
 from lasercal.sim.worlds import world_path  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
 PLANNERS = ("table1", "dwa", "dwa-local")
 
 
@@ -82,28 +78,13 @@ def run_cases() -> dict[str, dict]:
     return out
 
 
-def run_before(rev: str) -> dict[str, dict]:
-    """The same cases on the code of a git revision or a folder, in a subprocess."""
-    with tempfile.TemporaryDirectory() as tmp:
-        code = Path(rev)
-        if not (code / "lasercal" / "__init__.py").is_file():
-            archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "lasercal"],
-                                     check=True, capture_output=True).stdout
-            subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
-            code = Path(tmp)
-        out = Path(tmp) / "before.json"
-        subprocess.run([sys.executable, __file__, "--json", str(out)], check=True,
-                       env={**os.environ, "PYTHONPATH": str(code)})
-        return json.loads(out.read_text())
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--before", metavar="REV_OR_DIR",
                     help="also run the code of a git revision or a folder, and compare")
     ap.add_argument("--json", type=Path, help="write the hashes as JSON (no comparison)")
     args = ap.parse_args()
-    before = run_before(args.before) if args.before else None
+    before = run_other_code(args.before, __file__, []) if args.before else None
     now = run_cases()
     if args.json:
         args.json.write_text(json.dumps(now, indent=1))
