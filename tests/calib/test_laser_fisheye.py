@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
@@ -11,12 +10,12 @@ from lasercal.calib.fisheye import FISHEYE_PARAM_NAMES
 from lasercal.calib.laser import StripeImage, calibrate_laser, calibrate_laser_observations
 from lasercal.calib.stripe_points import board_pose_from_corners, stripe_board_poses
 from lasercal.camera import Camera
-from lasercal.errors import ConfigError, DegenerateGeometryError, LasercalWarning
+from lasercal.errors import ConfigError, DegenerateGeometryError
 from lasercal.laser_plane import LaserPlane
 from lasercal.sim.render import Renderer
 from lasercal.sim.render.config import DEFAULT_RENDER, paper_laser
 from lasercal.sim.stripe_observations import synthetic_stripe_observations
-from tests.calib.synthetic_stripes import BOARD, angle_deg
+from tests.calib.synthetic_stripes import BOARD, angle_deg, sigma_rms_over_seeds
 
 # a wide-angle webcam: f = 300 px on VGA sees 120 degrees across
 FISH = Camera(K=[[300.0, 0, 322.0], [0, 301.0, 238.0], [0, 0, 1]],
@@ -64,16 +63,7 @@ def test_calibrate_fisheye_observations_recovers_plane():
 
 @pytest.mark.slow
 def test_fisheye_sigmas_are_honest_over_seeds():
-    z = []
-    for seed in range(8):
-        obs, _ = _observations(seed=100 + seed)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", LasercalWarning)
-            cal = calibrate_laser_observations(obs, FISH, BOARD, rng=seed)
-        s = np.sqrt(np.diag(cal.cov))
-        z.append([(cal.plane.tilt - TRUTH.tilt) / s[0], (cal.plane.baseline - 0.06) / s[1],
-                  angle_deg(cal.plane.n, TRUTH.n) / cal.quality.std.normal_deg])
-    rms = np.sqrt(np.mean(np.square(z), axis=0))
+    rms = sigma_rms_over_seeds(lambda seed: _observations(seed=seed)[0], FISH, TRUTH)
     # 8 seeds: the RMS of 8 unit normals lies in 0.5..1.6 with 99% probability
     assert np.all(rms > 0.5) and np.all(rms < 1.6), rms
 

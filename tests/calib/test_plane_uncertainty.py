@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -11,22 +10,19 @@ import pytest
 from lasercal.calib.laser import LaserCalibConfig, calibrate_laser_observations
 from lasercal.errors import LasercalWarning
 from lasercal.laser_plane import LaserPlane
-from tests.calib.synthetic_stripes import BOARD, CAM, angle_deg, synthetic_observations
+from tests.calib.synthetic_stripes import (
+    BOARD,
+    CAM,
+    sigma_rms_over_seeds,
+    synthetic_observations,
+)
 
 
 @pytest.mark.slow
 def test_reported_sigmas_are_honest_over_seeds():
     truth = LaserPlane.from_tilt_baseline(np.deg2rad(5.0), 0.06)
-    z = []
-    for seed in range(8):
-        obs, _ = synthetic_observations(truth, seed=100 + seed, n_poses=6)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", LasercalWarning)
-            cal = calibrate_laser_observations(obs, CAM, BOARD, rng=seed)
-        s = np.sqrt(np.diag(cal.cov))
-        z.append([(cal.plane.tilt - truth.tilt) / s[0], (cal.plane.baseline - 0.06) / s[1],
-                  angle_deg(cal.plane.n, truth.n) / cal.quality.std.normal_deg])
-    rms = np.sqrt(np.mean(np.square(z), axis=0))
+    rms = sigma_rms_over_seeds(
+        lambda seed: synthetic_observations(truth, seed=seed, n_poses=6)[0], CAM, truth)
     # 8 seeds: the RMS of 8 unit normals lies in 0.5..1.6 with 99% probability
     assert np.all(rms > 0.5) and np.all(rms < 1.6), rms
 

@@ -93,30 +93,24 @@ def test_report_warnings_verbose_shows_the_others():
     assert "messages=['[red]a.png: no stripe']" in res.output
 
 
-def test_progress_labels_are_escaped():
+def _progress_on(monkeypatch, label: str, *, terminal: bool) -> str:
+    """What ``progress`` over two items writes on a stderr console that is or is not a tty."""
     from lasercal.cli import _common
 
     buf = io.StringIO()
-    saved = _common.err_console
-    _common.err_console = Console(file=buf, force_terminal=True, width=80)
-    try:
-        assert list(progress([1, 2], total=2, label="[bold]x[/bold].png", quiet=False)) == [1, 2]
-    finally:
-        _common.err_console = saved
-    assert "[bold]x[/bold].png" in buf.getvalue()
+    monkeypatch.setattr(_common, "err_console",
+                        Console(file=buf, force_terminal=terminal, width=80))
+    assert list(progress([1, 2], total=2, label=label, quiet=False)) == [1, 2]
+    return buf.getvalue()
 
 
-def test_progress_writes_nothing_without_a_terminal():
-    from lasercal.cli import _common
+def test_progress_labels_are_escaped(monkeypatch):
+    assert "[bold]x[/bold].png" in _progress_on(monkeypatch, "[bold]x[/bold].png", terminal=True)
 
-    buf = io.StringIO()
-    saved = _common.err_console
-    _common.err_console = Console(file=buf, force_terminal=False, width=80)
-    try:
-        assert list(progress([1, 2], total=2, label="frames", quiet=False)) == [1, 2]
-    finally:
-        _common.err_console = saved
-    assert buf.getvalue() == ""     # rich's transient bar would leave a blank line here
+
+def test_progress_writes_nothing_without_a_terminal(monkeypatch):
+    # rich's transient bar would leave a blank line here
+    assert _progress_on(monkeypatch, "frames", terminal=False) == ""
 
 
 def test_stdout_prints_user_text_without_markup(capsys):

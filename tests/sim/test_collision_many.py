@@ -31,18 +31,26 @@ def _one_by_one(world: World, xy: tuple[float, float], radius: float) -> str | N
     return None
 
 
+def cluttered_world(rng: np.random.Generator, *, max_cylinders: int, max_walls: int) -> World:
+    """A random 6 x 6 m field: up to ``max_cylinders`` cylinders, two boxes, some walls, a target.
+
+    The other collision tests draw their worlds here too.
+    """
+    return World(
+        cylinders=tuple(Cylinder(tuple(rng.uniform(-3, 3, 2)), rng.uniform(0.02, 0.4))
+                        for _ in range(rng.integers(0, max_cylinders))),
+        boxes=tuple(Box(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(0.1, 1, 3)),
+                        rng.uniform(-3, 3)) for _ in range(rng.integers(0, 3))),
+        walls=tuple(Wall(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(-3, 3, 2)))
+                    for _ in range(rng.integers(0, max_walls))),
+        target=Target(tuple(rng.uniform(-3, 3, 2))))
+
+
 def test_collisions_in_cluttered_worlds_are_those_checked_one_by_one():
     rng = np.random.default_rng(2)
     hits = set()
     for _ in range(200):
-        world = World(
-            cylinders=tuple(Cylinder(tuple(rng.uniform(-3, 3, 2)), rng.uniform(0.02, 0.4))
-                            for _ in range(rng.integers(0, 250))),
-            boxes=tuple(Box(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(0.1, 1, 3)),
-                            rng.uniform(-3, 3)) for _ in range(rng.integers(0, 3))),
-            walls=tuple(Wall(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(-3, 3, 2)))
-                        for _ in range(rng.integers(0, 2))),
-            target=Target(tuple(rng.uniform(-3, 3, 2))))
+        world = cluttered_world(rng, max_cylinders=250, max_walls=2)
         for _ in range(10):
             xy, r = tuple(rng.uniform(-3, 3, 2)), rng.uniform(0.05, 0.35)
             got = robot_collides(world, xy, r)

@@ -85,18 +85,12 @@ def test_the_world_file_keeps_the_length_and_reads_files_without_one():
 
 def test_the_culled_checker_answers_as_every_obstacle_checked():
     from lasercal.sim.collision import FootprintChecker
+    from tests.sim.test_collision_many import cluttered_world
 
     rng = np.random.default_rng(11)
     kinds = set()
     for _ in range(60):
-        world = World(
-            cylinders=tuple(Cylinder(tuple(rng.uniform(-3, 3, 2)), rng.uniform(0.02, 0.4))
-                            for _ in range(rng.integers(0, 200))),
-            boxes=tuple(Box(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(0.1, 1, 3)),
-                            rng.uniform(-3, 3)) for _ in range(rng.integers(0, 3))),
-            walls=tuple(Wall(tuple(rng.uniform(-3, 3, 2)), tuple(rng.uniform(-3, 3, 2)))
-                        for _ in range(rng.integers(0, 3))),
-            target=Target(tuple(rng.uniform(-3, 3, 2))))
+        world = cluttered_world(rng, max_cylinders=200, max_walls=3)
         for robot in (JACKAL, RobotSpec(footprint_radius_m=float(rng.uniform(0.05, 0.4)))):
             check = FootprintChecker(world, robot)
             for _ in range(40):
