@@ -60,8 +60,9 @@ def navigate(
     calib: Annotated[Path, typer.Option(
         "--calib", exists=True, dir_okay=False, help="Rig file from lasercal calibrate.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("nav"),
-    fps: Annotated[float, typer.Option(min=0.1, help="Frame rate of the recording, Hz.")
-    ] = 30.0,
+    fps: Annotated[float, typer.Option(min=0.1, help="Frame rate of image files and videos, "
+                                       "Hz (a bag's frames are timed by their stamps, a "
+                                       "camera's as they arrive).")] = 30.0,
     poses: Annotated[Path | None, typer.Option(
         exists=True, dir_okay=False, help="The robot's recorded poses, CSV frame,t,x,y,theta "
         "(frame = input order): they place the obstacle and target memory instead of "
@@ -136,7 +137,8 @@ def navigate(
         stream = frame_inputs(inputs, twin=names, max_megapixels=max_megapixels,
                               select=select, device=device)
         camera_info = check_bag_camera(stream, camera_info_topic, rig.camera)
-        run = _NavRun(stream, pose_table, fps, cmd_tol=(cmd_tol_v, cmd_tol_omega))
+        # with --every N the frames replayed are N frames of the recording apart
+        run = _NavRun(stream, pose_table, fps / every, cmd_tol=(cmd_tol_v, cmd_tol_omega))
         with ExitStack() as stack:
             compare = run.open_compare(stack, cmd_vel_topic, tmp)
             record = run.open_bag(stack, bag_out, rig)
@@ -177,7 +179,7 @@ class _NavRun:
         self._table: TextIO | None = None
 
     def stamp(self, index: int) -> float:
-        """The time of replayed frame ``index``: the source's, the pose file's, else i / fps."""
+        """Replayed frame ``index``'s time: the source's, the pose file's, else index / rate."""
         import numpy as np
 
         t = self.stream.stamp_s

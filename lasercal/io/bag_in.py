@@ -145,11 +145,11 @@ class BagFrame:
     off: NDArray[np.uint8] | None = None
 
     def to_input(self) -> FrameInput:
-        """The frame as the pipeline's :class:`lasercal.sensing.reconstruct.FrameInput`."""
+        """The frame, timed by its stamp, as a :class:`lasercal.sensing.reconstruct.FrameInput`."""
         # imported here: the frame pipeline is heavy and may itself read bags
         from lasercal.sensing.reconstruct import FrameInput
 
-        return FrameInput(self.name, self.image, self.off, self.error)
+        return FrameInput(self.name, self.image, self.off, self.error, time_s=self.stamp_s)
 
 
 def is_bag(path: str | os.PathLike[str]) -> bool:

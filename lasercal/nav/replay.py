@@ -59,8 +59,8 @@ class ReplayFrame:
     name : str
         The frame's file (or video frame) name.
     t : float
-        Time of the frame, seconds: index / fps, or since the first frame by a live source's
-        capture times.
+        Time of the frame, seconds: since the first frame by the frames' capture times
+        (:attr:`FrameInput.time_s`), else index / fps.
     n_stripe : int
         Stripe centres detected.
     n_points : int
@@ -288,9 +288,10 @@ def replay_sequence(
     local map, as ``lasercal reconstruct``) -> target -> :func:`decide` -> :func:`wheel_command`.
     The pose the frame was seen from, which places its obstacles and target in the policy's
     memory, is the recorded one when ``poses`` are given; without them the commands are
-    integrated with the kinematics (eq 19, corrected), each held until the next frame: by a
-    live source's capture times (:attr:`FrameInput.time_s`: frames it dropped while the
-    pipeline was busy lengthen the interval), else ``1 / fps`` per frame. The recorded
+    integrated with the kinematics (eq 19, corrected), each held until the next frame: by the
+    frames' capture times where the source gives them (:attr:`FrameInput.time_s`: a bag's
+    stamps, a live source's arrival times; frames dropped or not selected lengthen the
+    interval), else ``1 / fps`` per frame. The recorded
     robot did not necessarily follow these commands, so a dead-reckoned trajectory is what the
     policy would have driven, not where the camera was: on a real recording, give the poses.
 
@@ -302,7 +303,7 @@ def replay_sequence(
     rig : Rig
         With a laser plane.
     fps : float
-        Frame rate, Hz.
+        Rate of the frames given, Hz, for frames without a capture time.
     preset, orientation, color, crop_to_plane
         The stripe search (:class:`lasercal.sensing.pipeline.FramePipeline`).
     policy, control, drive, target : configs, optional
@@ -457,9 +458,9 @@ class _Run:
     def drive_until(self, time_s: float | None) -> None:
         """Dead reckoning: drive the last frame's command until ``time_s`` (None: the end).
 
-        A command holds until the next frame comes: a live source's capture times give that
-        interval, frames it dropped included; without them frames are ``1 / fps`` apart. The
-        last command holds as long as the interval before it.
+        A command holds until the next frame comes: the frames' capture times give that
+        interval, frames dropped or left out included; without them frames are ``1 / fps``
+        apart. The last command holds as long as the interval before it.
         """
         p = self.pending
         if p is None:

@@ -103,8 +103,8 @@ class ReconstructConfig:
 class FrameInput:
     """One input frame: its name, laser-on image, optional laser-off twin, or why it failed.
 
-    ``time_s`` is when a live source captured it (seconds, any fixed origin), None for a file
-    or a recording, whose frames are ``1 / fps`` apart.
+    ``time_s`` is when it was captured (seconds, any fixed origin): a live source's arrival
+    time, a bag's header stamp; None for files and videos, whose frames are ``1 / fps`` apart.
     """
 
     name: str

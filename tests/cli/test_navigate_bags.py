@@ -230,3 +230,24 @@ def test_an_interrupted_navigate_leaves_no_bag(policy_run, tmp_path, monkeypatch
                               str(tmp_path / "nav"), "--bag-out", str(out_bag)])
     assert res.exit_code == 130 and res.stderr.strip() == "error: interrupted"
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("every", [1, 2])
+def test_a_bag_without_odometry_dead_reckons_over_its_frames_stamps(policy_run, tmp_path, every):
+    # the sequence is 10 Hz: the bag's stamps say so, the PNG files need --fps 10
+    def final(args, name):
+        res = runner.invoke(app, ["navigate", *args, "--calib", RIG, "-o", str(tmp_path / name),
+                                  "--every", str(every), "--json"])
+        assert res.exit_code == 0, res.output
+        summary = json.loads(res.stdout)
+        assert summary["poses"] == "dead reckoning"
+        return np.array(summary["final_pose"]), tmp_path / name
+
+    bag, bag_dir = final([str(policy_run["bag"])], "bag")
+    png, _ = final([str(SEQ), "--fps", "10"], "png")
+    at_30_hz, _ = final([str(SEQ)], "png30")
+    np.testing.assert_allclose(bag, png, atol=1e-6)
+    assert np.hypot(*(bag - at_30_hz)[:2]) > 0.05    # three times the path: not 1/30 s a frame
+    rows = (bag_dir / "commands.csv").read_text().splitlines()[1:]
+    t = [float(r.split(",")[2]) for r in rows]
+    np.testing.assert_allclose(t, POSES.t[::every][:len(t)] - POSES.t[0], atol=1e-6)
