@@ -223,8 +223,9 @@ def alternative_board_sizes(
 ) -> list[tuple[int, int]]:
     """Board sizes near ``board`` (swapped, +-1 corner) that the classic detector finds.
 
-    Used for the hint when no board of the requested size is found anywhere: most often
-    squares were counted instead of inner corners.
+    Used for the hint when the requested size is found in too few images (most often squares
+    were counted instead of inner corners), and for the warning when a larger board is found
+    where the requested one is (a board given one corner short is found inside the real one).
 
     Parameters
     ----------
@@ -239,7 +240,8 @@ def alternative_board_sizes(
     """
     gray = to_gray(image)
     c, r = board.cols, board.rows
-    candidates = {(c - 1, r - 1), (c + 1, r + 1), (c - 1, r), (c, r - 1), (r, c), (r - 1, c - 1)}
+    candidates = {(c - 1, r - 1), (c + 1, r + 1), (c - 1, r), (c, r - 1), (c + 1, r), (c, r + 1),
+                  (r, c), (r - 1, c - 1)}
     candidates.discard((c, r))
     found = []
     for size in sorted(s for s in candidates if min(s) >= 2):

@@ -290,20 +290,35 @@ def _list_files(paths: Sequence[str | Path], limit: int = 6) -> str:
 
 
 def _no_board_error(views: DetectedViews, board: Checkerboard) -> InputImageError:
-    readable = [n for n, (_, r) in zip(views.names, _reasons(views), strict=True)
-                if r is not None and r.startswith("no ")]
-    hint = ""
-    for name in readable[:3]:
+    return InputImageError(
+        f"no {board.cols}x{board.rows} checkerboard (inner corners) found in any of "
+        f"{len(views.names)} images: {_list_files(views.names)}{_board_hint(views, board)}")
+
+
+def _board_hint(views: DetectedViews, board: Checkerboard) -> str:
+    """``"; but a 9x6 board is found in NAME: ..."`` from the first images without the board."""
+    missing = [n for n, r in _reasons(views) if r is not None and r.startswith("no ")]
+    for name in missing[:3]:
         gray = cv2.imread(name, cv2.IMREAD_GRAYSCALE)
         sizes = [] if gray is None else alternative_board_sizes(gray, board)
         if sizes:
             alt = " or ".join(f"{c}x{r}" for c, r in sizes)
-            hint = (f"; but a {alt} board is found in {name}: --board counts INNER corners "
+            return (f"; but a {alt} board is found in {name}: --board counts INNER corners "
                     f"(squares minus one), try --board {sizes[0][0]}x{sizes[0][1]}")
-            break
-    return InputImageError(
-        f"no {board.cols}x{board.rows} checkerboard (inner corners) found in any of "
-        f"{len(views.names)} images: {_list_files(views.names)}{hint}")
+    return ""
+
+
+def _warn_if_inside_a_larger_board(name: str, board: Checkerboard) -> None:
+    """Warn when a larger board is found where ``board`` was: it may be part of the real one."""
+    gray = cv2.imread(name, cv2.IMREAD_GRAYSCALE)
+    sizes = [] if gray is None else alternative_board_sizes(gray, board)
+    larger = [s for s in sizes if s[0] * s[1] > board.cols * board.rows]
+    if larger:
+        c, r = larger[0]
+        warnings.warn(f"{name}: a {c}x{r} board is found where the {board.cols}x{board.rows} one "
+                      f"is: if that is your board, give --board {c}x{r} (--board counts INNER "
+                      "corners); a part of the board fits worse than the whole", LasercalWarning,
+                      stacklevel=2)
 
 
 def _reasons(views: DetectedViews) -> list[tuple[str, str | None]]:
@@ -369,7 +384,9 @@ def _calibrate_camera(spec: PathSpec, board: Checkerboard, *, board_config: Boar
             f"the {board.cols}x{board.rows} board was found in only {len(found)} of "
             f"{len(views.names)} images; at least {config.min_views} usable views are needed "
             f"(10 or more recommended); not found in: "
-            f"{_list_files([n for n, r in _reasons(views) if r is not None])}")
+            f"{_list_files([n for n, r in _reasons(views) if r is not None])}"
+            f"{_board_hint(views, board)}")
+    _warn_if_inside_a_larger_board(found[0][0], board)
     result = calibrate_intrinsics([c for _, c in found], board, views.image_size,
                                   names=[Path(n).name for n, _ in found], config=config)
     return result, views

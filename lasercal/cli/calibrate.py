@@ -42,7 +42,10 @@ def calibrate(
         exists=True, dir_okay=False, help="Reuse the intrinsics of this rig file "
         "(laser-only runs).")] = None,
     stripes: Annotated[list[str] | None, typer.Option(
-        help="Laser stripe images on the board (folder, glob or files; repeatable).")] = None,
+        help="Laser stripe images on the board (folder, glob or files; repeatable): per board "
+        "pose one laser-on image showing board and stripe, or twins NAME_on / NAME_off (or "
+        "NAME-b / NAME-a): the board found in the laser-off image, the stripe in on minus off.")
+    ] = None,
     known_distances: Annotated[Path | None, typer.Option(
         exists=True, dir_okay=False, help=_KNOWN_HELP)] = None,
     hfov_deg: Annotated[float | None, typer.Option(
@@ -240,13 +243,25 @@ def _camera_rows(cam: dict[str, Any] | None) -> list[tuple[str, str, str]]:
         rows.append(("cross-validation (halves)", f"{cv:.3f} px", f"noise predicts {exp:.3f}"))
     worst = max(cam["per_view_rms_px"].items(), key=lambda kv: kv[1])
     rows.append(("worst view", f"{worst[0]} {worst[1]:.3f} px", ""))
-    for d in cam["dropped"]:
-        rows.append((f"dropped {d['what']}", f"{d['view']} ({d['n']})", d["reason"]))
-    for view, corners in (cam.get("dropped_corners") or {}).items():
-        shown = ", ".join(str(i) for i in corners[:8]) + (" ..." if len(corners) > 8 else "")
-        rows.append(("dropped corners", view, shown))
+    rows += _dropped_rows(cam)
     for s in cam["skipped_images"]:
         rows.append(("skipped image", s["file"], s["reason"]))
+    return rows
+
+
+def _dropped_rows(cam: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """A row per dropped view, and one per view with dropped corners (their union)."""
+    rows = [("dropped view", d["view"], d["reason"]) for d in cam["dropped"]
+            if d["what"] == "view"]
+    rounds: dict[str, list[str]] = {}  # a view's corners may go in several rounds of the solve
+    for d in cam["dropped"]:
+        if d["what"] == "corners":
+            rounds.setdefault(d["view"], []).append(d["reason"])
+    for view, corners in (cam.get("dropped_corners") or {}).items():
+        shown = ", ".join(str(i) for i in corners[:8]) + (" ..." if len(corners) > 8 else "")
+        why = rounds.get(view, [""])
+        rows.append(("dropped corners", f"{view} ({len(corners)})", f"{shown}: {why[-1]}" + (
+            f" (in {len(why)} rounds)" if len(why) > 1 else "")))
     return rows
 
 

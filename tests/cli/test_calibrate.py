@@ -84,6 +84,44 @@ def test_summary_table_names_the_key_figures(app, views_dir, tmp_path):
     assert quiet.exit_code == 0 and quiet.stdout == ""
 
 
+def test_a_board_one_corner_short_is_named_with_the_real_size(app, views_dir, tmp_path):
+    import warnings
+
+    from lasercal.calib.pipeline import _warn_if_inside_a_larger_board
+    from lasercal.errors import LasercalWarning
+    from lasercal.scene import Checkerboard
+
+    # found in too few views: the error names the size that is there
+    r = _invoke(app, "-c", views_dir, "--board", "8x6", "-o", tmp_path / "rig.yaml",
+                "--no-cache")
+    assert r.exit_code == 2
+    assert "found in only" in r.stderr and "try --board 9x6" in r.stderr
+    # found where a larger board is: a warning names it; the right size gives none
+    view = str(sorted(views_dir.glob("*.png"))[0])
+    with pytest.warns(LasercalWarning, match="a 9x6 board is found where the 8x6 one is"):
+        _warn_if_inside_a_larger_board(view, Checkerboard(8, 6, 0.025))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _warn_if_inside_a_larger_board(view, Checkerboard(9, 6, 0.025))
+
+
+def test_a_view_whose_corners_went_in_two_rounds_is_one_row():
+    from lasercal.cli.calibrate import _camera_rows
+
+    cam = {"std": {}, "n_views": 5, "n_images": 6, "rms_px": 0.1, "intrinsics": {},
+           "per_view_rms_px": {"a.png": 0.1}, "skipped_images": [],
+           "dropped": [{"view": "a.png", "what": "corners", "n": 2, "corners": [3, 7],
+                        "reason": "residual above 0.30 px"},
+                       {"view": "b.png", "what": "view", "n": 1, "reason": "RMS 2.00 px"},
+                       {"view": "a.png", "what": "corners", "n": 1, "corners": [9],
+                        "reason": "residual above 0.25 px"}],
+           "dropped_corners": {"a.png": [3, 7, 9]}}
+    rows = [r for r in _camera_rows(cam) if r[0].startswith("dropped")]
+    assert rows == [("dropped view", "b.png", "RMS 2.00 px"),
+                    ("dropped corners", "a.png (3)", "3, 7, 9: residual above 0.25 px (in 2 "
+                     "rounds)")]
+
+
 def test_wrong_board_size_hints_at_inner_corners(app, views_dir, tmp_path):
     out = tmp_path / "rig.yaml"
     r = _invoke(app, "-c", views_dir, "--board", "10x7", "-o", out, "--no-cache")
