@@ -33,6 +33,7 @@ __all__ = [
     "calibrate_intrinsics",
     "observed_pixels",
     "projection_difference",
+    "residual_cell_means",
 ]
 
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
@@ -653,20 +654,52 @@ def _pixel_jacobian(cam: Camera, uv: NDArray, config: IntrinsicsConfig) -> NDArr
     return J
 
 
-def _residual_pattern(corners: list[NDArray], residuals: list[NDArray],
-                      image_size: tuple[int, int], cells: tuple[int, int]) -> tuple[float, float]:
-    """Mean residual per image cell: its RMS (px) and chi-square ratio against pure noise."""
+def residual_cell_means(
+    corners: Sequence[NDArray[np.float64]], residuals: Sequence[NDArray[np.float64]],
+    image_size: tuple[int, int], cells: tuple[int, int] = (8, 6),
+) -> tuple[NDArray[np.float64], NDArray[np.int_]]:
+    """Mean residual of the corners in each cell of a grid over the image.
+
+    A lens model that fits leaves residuals that average out in every cell; a systematic
+    pattern (mean residuals that follow the image position) says the model or the board is
+    wrong. The residual-pattern warning and ``residuals.png`` use these.
+
+    Parameters
+    ----------
+    corners, residuals : sequence of (N_i, 2) float arrays
+        Corner positions and residuals (observed minus projected), pixels, per view.
+    image_size : (int, int)
+        ``(width, height)``.
+    cells : (int, int)
+        Cells across and down.
+
+    Returns
+    -------
+    mean : (rows, cols, 2) float array
+        Mean residual ``(du, dv)`` per cell, pixels (NaN in a cell without corners).
+    count : (rows, cols) int array
+        Corners per cell.
+    """
     uv, r = np.concatenate(corners), np.concatenate(residuals)
     iu = np.clip((uv[:, 0] + 0.5) * cells[0] // image_size[0], 0, cells[0] - 1).astype(int)
     iv = np.clip((uv[:, 1] + 0.5) * cells[1] // image_size[1], 0, cells[1] - 1).astype(int)
     cell = iv * cells[0] + iu
     n = np.bincount(cell, minlength=cells[0] * cells[1])
     sums = np.stack([np.bincount(cell, r[:, k], minlength=n.size) for k in (0, 1)], axis=1)
-    ok = n >= 5
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = sums / n[:, None]
+    return mean.reshape(cells[1], cells[0], 2), n.reshape(cells[1], cells[0])
+
+
+def _residual_pattern(corners: list[NDArray], residuals: list[NDArray],
+                      image_size: tuple[int, int], cells: tuple[int, int]) -> tuple[float, float]:
+    """Mean residual per image cell: its RMS (px) and chi-square ratio against pure noise."""
+    mean_grid, n_grid = residual_cell_means(corners, residuals, image_size, cells)
+    n, ok = n_grid.ravel(), n_grid.ravel() >= 5
     if not ok.any():
         return 0.0, 0.0
-    mean = sums[ok] / n[ok, None]
-    sigma2 = float(np.mean(r**2))  # per axis, model error included: a conservative test
+    mean = mean_grid.reshape(-1, 2)[ok]
+    sigma2 = float(np.mean(np.concatenate(residuals)**2))  # per axis, model error included
     ratio = float(np.sum(n[ok, None] * mean**2) / max(sigma2, 1e-18) / (2 * ok.sum()))
     return float(np.sqrt(np.mean(np.sum(mean**2, axis=1)))), ratio
 
@@ -714,6 +747,8 @@ def _model_hint(config: IntrinsicsConfig) -> str:
     if config.rational:  # the richest model already: more model will not help
         return ("the rational model does not explain it either: the views may not determine "
                 "it (see the coefficients' warning, if any)")
+    if not config.fix_k3:   # k3 is free already: the rational model is what is left
+        return "the lens may need the rational model (--rational)"
     return "the lens may need another model (--free-k3 or --rational)"
 
 

@@ -41,8 +41,15 @@ def plot_per_view_error(ax: Axes, result: IntrinsicsResult) -> Axes:
     return ax
 
 
-def plot_residuals(ax: Axes, result: IntrinsicsResult, *, scale: float | None = None) -> Axes:
-    """Residual vectors (observed minus projected) at each used corner, magnified.
+def plot_residuals(ax: Axes, result: IntrinsicsResult, *, scale: float | None = None,
+                   cells: tuple[int, int] = (8, 6)) -> Axes:
+    """Residual vectors (observed minus projected) at each used corner, and their cell means.
+
+    Each corner's arrow is its residual magnified ``scale`` times, coloured by its length (the
+    colour bar, pixels). The red arrows are the mean residual of the corners in each cell of a
+    ``cells`` grid (:func:`lasercal.calib.intrinsics.residual_cell_means`, cells of 5 corners or
+    more), magnified four times more: noise averages out there, a lens model that does not fit
+    leaves a pattern.
 
     Parameters
     ----------
@@ -50,24 +57,39 @@ def plot_residuals(ax: Axes, result: IntrinsicsResult, *, scale: float | None = 
     result : IntrinsicsResult
     scale : float, optional
         Pixels of arrow per pixel of residual; default makes the RMS residual 2 % of the width.
+    cells : (int, int)
+        The grid of the cell means, across and down (the residual-pattern test's).
 
     Returns
     -------
     Axes
     """
+    from lasercal.calib.intrinsics import residual_cell_means
+
     uv = np.concatenate(result.corners_uv)
     res = np.concatenate(result.residuals_uv)
     w, h = result.camera.width, result.camera.height
     if scale is None:
         scale = 0.02 * w / max(result.rms_px, 1e-6)
-    ax.quiver(uv[:, 0], uv[:, 1], res[:, 0] * scale, res[:, 1] * scale, np.linalg.norm(res, axis=1),
-              angles="xy", scale_units="xy", scale=1, cmap="viridis", width=0.002)
+    q = ax.quiver(uv[:, 0], uv[:, 1], res[:, 0] * scale, res[:, 1] * scale,
+                  np.linalg.norm(res, axis=1), angles="xy", scale_units="xy", scale=1,
+                  cmap="viridis", width=0.002)
+    ax.figure.colorbar(q, ax=ax, label="|residual| (px)", shrink=0.8)
+    mean, n = residual_cell_means(result.corners_uv, result.residuals_uv, (w, h), cells)
+    ok = n >= 5
+    cu = (np.arange(cells[0]) + 0.5) * w / cells[0] - 0.5
+    cv = (np.arange(cells[1]) + 0.5) * h / cells[1] - 0.5
+    gu, gv = np.meshgrid(cu, cv)
+    ax.quiver(gu[ok], gv[ok], mean[ok][:, 0] * 4 * scale, mean[ok][:, 1] * 4 * scale,
+              angles="xy", scale_units="xy", scale=1, color="tab:red", width=0.005,
+              label=f"cell means, x{4 * scale:.0f}")
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     ax.set_aspect("equal")
     ax.set_xlabel("u (px)")
     ax.set_ylabel("v (px)")
-    ax.set_title(f"residuals x{scale:.0f} (RMS {result.rms_px:.3f} px)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"residuals, arrows x{scale:.0f} their length (RMS {result.rms_px:.3f} px)")
     return ax
 
 

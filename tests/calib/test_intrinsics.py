@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from lasercal.calib.intrinsics import (
+    residual_cell_means,
     IntrinsicsConfig,
     calibrate_intrinsics,
     observed_pixels,
@@ -243,3 +244,29 @@ def test_undetermined_rational_coefficients_are_named_not_blamed_on_the_model():
     loose = [w for w in res.warnings if "rational model's" in w]
     assert loose and "not determined by these views" in loose[0] and "k1/k4" in loose[0]
     assert not any("--free-k3 or --rational" in w for w in res.warnings)
+
+
+def test_cell_means_average_each_cells_residuals():
+    # two views, 640x480 in 4x2 cells (pixel centres at integers: the halves meet at 319.5):
+    # the left half's residuals point right, the right half's alternate in sign
+    rng = np.random.default_rng(0)
+    uv = [rng.uniform((0, 0), (640, 480), (200, 2)) for _ in range(2)]
+    res = [np.where(p[:, :1] < 319.5, [0.3, 0.0], [0.0, 0.2]) * np.where(
+        (np.arange(len(p)) % 2)[:, None] & (p[:, :1] >= 319.5), -1, 1) for p in uv]
+    mean, n = residual_cell_means(uv, res, (640, 480), (4, 2))
+    assert n.shape == (2, 4) and n.sum() == 400
+    np.testing.assert_allclose(mean[:, :2], [[[0.3, 0.0]] * 2] * 2)
+    assert np.all(np.abs(mean[:, 2:, 1]) < 0.1) and np.all(mean[:, 2:, 0] == 0)
+    # an empty cell is NaN, not a zero that looks like a good fit
+    left = uv[0][:, 0] < 319.5
+    mean, n = residual_cell_means([uv[0][left]], [res[0][left]], (640, 480), (4, 2))
+    assert np.isnan(mean[:, 2:]).all() and (n[:, 2:] == 0).all()
+
+
+def test_the_model_hint_does_not_suggest_the_model_in_use():
+    from lasercal.calib.intrinsics import _model_hint
+
+    assert "--free-k3 or --rational" in _model_hint(IntrinsicsConfig())
+    assert "--free-k3" not in _model_hint(IntrinsicsConfig(fix_k3=False))
+    assert "--rational)" in _model_hint(IntrinsicsConfig(fix_k3=False))
+    assert "--" not in _model_hint(IntrinsicsConfig(rational=True))
