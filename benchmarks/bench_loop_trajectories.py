@@ -16,8 +16,10 @@ odometry, wheel commands, obstacle counts, decisions and reasons:
 
 With ``--before REV`` (a git revision, or a folder holding a ``lasercal`` package) the same
 cases run on that code in a subprocess; every case that differs is printed and the exit code is
-1. A speed-up that keeps every hash is one that changes no trajectory. About 3 minutes on one
-core of this machine, and as long again with ``--before``.
+1. A speed-up that keeps every hash is one that changes no trajectory. A run whose poses,
+commands, counts and decisions are the same but whose reasons are worded otherwise is listed
+apart and does not fail the check. About 3 minutes on one core of this machine, and as long
+again with ``--before``.
 """
 
 from __future__ import annotations
@@ -50,13 +52,14 @@ def worlds():
     return out
 
 
-def fingerprint(result) -> str:
-    """A run's hash: every recorded state, command, count and word."""
+def fingerprint(result, *, reasons: bool = True) -> str:
+    """A run's hash: every recorded state, command, count and decision, and the reasons' words."""
     h = hashlib.sha256()
     for a in (result.poses, result.odom, result.commands, result.n_obstacles):
         h.update(np.ascontiguousarray(a).tobytes())
     h.update("|".join(result.decisions).encode())
-    h.update("|".join(result.reasons).encode())
+    if reasons:
+        h.update("|".join(result.reasons).encode())
     return h.hexdigest()
 
 
@@ -73,8 +76,8 @@ def run_cases() -> dict[str, dict]:
                                      time_limit_s=limit, rng=0)
                 res = loop.simulate(world, config=loop.for_robot(cfg, world.robot))
                 out[f"{name}/{sensor}/{planner}"] = {
-                    "hash": fingerprint(res), "outcome": res.outcome,
-                    "steps": len(res.decisions)}
+                    "hash": fingerprint(res), "motion": fingerprint(res, reasons=False),
+                    "outcome": res.outcome, "steps": len(res.decisions)}
     return out
 
 
@@ -93,12 +96,16 @@ def main() -> int:
         for key, r in now.items():
             print(f"{key:28s} {r['outcome']:10s} {r['steps']:5d} {r['hash'][:16]}")
         return 0
-    differ = [k for k in now if before.get(k, {}).get("hash") != now[k]["hash"]]
+    differ = [k for k in now if before.get(k, {}).get("motion") != now[k]["motion"]]
+    worded = [k for k in now if k not in differ and before[k]["hash"] != now[k]["hash"]]
     for key in differ:
         b = before.get(key, {})
         print(f"differs: {key}: {b.get('outcome')} in {b.get('steps')} steps before, "
               f"{now[key]['outcome']} in {now[key]['steps']} now")
-    print(f"{len(now) - len(differ)} of {len(now)} runs identical to {args.before}'s")
+    for key in worded:
+        print(f"same motion, other reasons' words: {key}")
+    print(f"{len(now) - len(differ) - len(worded)} of {len(now)} runs identical to "
+          f"{args.before}'s, {len(worded)} more in all but the reasons' words")
     return 1 if differ else 0
 
 

@@ -218,7 +218,7 @@ def decide(
     --------
     >>> d, state = decide(None, None, PolicyState(), odom_pose=(0.0, 0.0, 0.0))
     >>> d.reason, d.forward_scale
-    ('no stripe ahead: keep heading, slow down', 0.3)
+    ('no stripe detected: keep heading, slow down', 0.3)
     """
     pose = np.asarray(odom_pose, dtype=np.float64).ravel()
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
@@ -232,10 +232,13 @@ def decide(
                          + config.arrive_tolerance_m):
         return (NavDecision(Decision.ARRIVED, "target within d_s", goal_robot=goal,
                             forward_scale=0.0), replace(state, arrived=True))
-    if frame_map is None or stripe_missing(frame_map, goal, robot_width_m=config.robot_width_m,
-                                           safe_distance_m=config.table1.safe_distance_m,
-                                           blind=config.blind):
-        return _blind_decision(state, goal, config)
+    if frame_map is None:
+        return _blind_decision(state, goal, config, "no stripe detected")
+    dark = _dark_corridor(frame_map, goal, robot_width_m=config.robot_width_m,
+                          safe_distance_m=config.table1.safe_distance_m, blind=config.blind)
+    if dark[0] > config.blind.fraction * dark[1]:
+        return _blind_decision(state, goal, config, "no stripe in the corridor ahead (" + (
+            f"{dark[0]} of its {dark[1]} scan columns dark)" if dark[1] else "no scan columns)"))
     obstacles = _not_target(frame_map.obstacles, goal, config)
     raw = table1_decision(obstacles, robot_width_m=config.robot_width_m, config=config.table1)
     pts, unseen = points_in_robot(memory, pose)
@@ -319,10 +322,23 @@ def stripe_missing(frame_map: FrameMap, goal: tuple[float, float] | None, *,
     -------
     bool
     """
+    dark, n = _dark_corridor(frame_map, goal, robot_width_m=robot_width_m,
+                             safe_distance_m=safe_distance_m, blind=blind)
+    return dark > blind.fraction * n
+
+
+def _dark_corridor(frame_map: FrameMap, goal: tuple[float, float] | None, *,
+                   robot_width_m: float, safe_distance_m: float,
+                   blind: BlindConfig) -> tuple[int, int]:
+    """Scan columns of the corridor without a return, and the corridor's columns.
+
+    See :func:`stripe_missing`. ``(1, 0)`` for a scan without columns (dark at any fraction),
+    ``(0, 0)`` when every corridor column is toward the target (not dark).
+    """
     bearing = np.asarray(frame_map.scan_bearing_rad, dtype=np.float64)
     hit = np.asarray(frame_map.scan_hit, dtype=bool)
     if bearing.size == 0:
-        return True
+        return 1, 0
     reach = max(float(frame_map.free_range_m), safe_distance_m)
     if not np.isfinite(reach):
         reach = safe_distance_m
@@ -334,24 +350,23 @@ def stripe_missing(frame_map: FrameMap, goal: tuple[float, float] | None, *,
         half = np.arctan2(blind.target_shadow_m, np.hypot(*goal))
         corridor &= np.abs(wrap_angle(bearing - np.arctan2(goal[1], goal[0]))) > half
         if not corridor.any():
-            return False
-    return float((~hit[corridor]).mean()) > blind.fraction
+            return 0, 0
+    return int((~hit[corridor]).sum()), int(corridor.sum())
 
 
 def _blind_decision(
-    state: PolicyState, goal: tuple[float, float] | None, config: PolicyConfig
+    state: PolicyState, goal: tuple[float, float] | None, config: PolicyConfig, why: str
 ) -> tuple[NavDecision, PolicyState]:
     n, blind = state.blind_frames + 1, config.blind
     state = replace(state, blind_frames=n)
     if n <= blind.slow_frames:
-        return NavDecision(Decision.KEEP_HEADING, "no stripe ahead: keep heading, slow down",
+        return NavDecision(Decision.KEEP_HEADING, f"{why}: keep heading, slow down",
                            forward_scale=blind.speed_scale), state
     if n <= blind.stop_frames:
-        return NavDecision(Decision.KEEP_HEADING, "no stripe ahead: stopped",
-                           forward_scale=0.0), state
+        return NavDecision(Decision.KEEP_HEADING, f"{why}: stopped", forward_scale=0.0), state
     direction = state.detour.side or ("right" if goal is not None and goal[1] < 0 else "left")
     kind = Decision.TURN_LEFT if direction == "left" else Decision.TURN_RIGHT
-    return (NavDecision(kind, "no stripe ahead: turn in place", forward_scale=0.0),
+    return (NavDecision(kind, f"{why}: turn in place", forward_scale=0.0),
             replace(state, detour=replace(state.detour, side=direction)))
 
 

@@ -77,7 +77,11 @@ def test_no_return_in_the_corridor_is_danger_but_beside_it_is_not():
     hole = np.ones(n, bool)
     hole[28:36] = False                       # the middle columns, bearing within +-0.05 rad
     d, _ = decide(fmap(hit=hole, n=n), None, PolicyState(), odom_pose=ORIGIN)
-    assert "no stripe" in d.reason and d.forward_scale < 1
+    assert d.forward_scale < 1
+    # the reason says where the stripe is missing, not that there is none (56 columns return)
+    assert d.reason.startswith("no stripe in the corridor ahead (8 of its 12 scan columns dark)")
+    assert decide(None, None, PolicyState(), odom_pose=ORIGIN)[0].reason.startswith(
+        "no stripe detected:")
     side = np.ones(n, bool)
     side[:10] = False                         # far left columns only
     d, _ = decide(fmap(hit=side, n=n), None, PolicyState(), odom_pose=ORIGIN)
