@@ -22,6 +22,10 @@ def test_the_legend_names_the_stages_of_the_event_log_and_sits_beside_the_axes()
     plot_sim(ax, res)
     labels = {t.get_text() for t in ax.get_legend().get_texts()}
     assert stages <= labels and not {"turn_left", "turn_right"} & labels
+    # the two sides of a detour are told apart by colour, as turn_left / turn_right are
+    colour = {line.get_label(): line.get_color() for line in ax.get_lines()}
+    sides = [colour[s] for s in ("avoid_left", "avoid_right") if s in colour]
+    assert len(set(sides)) == len(sides) and "0.3" not in sides
     fig.canvas.draw()
     legend = ax.get_legend().get_window_extent()
     assert legend.x0 >= ax.get_window_extent().x1           # outside: it covers no label
