@@ -68,3 +68,27 @@ def test_demo_refuses_a_foreign_output_folder_before_any_work(tmp_path, monkeypa
     res = runner.invoke(app, ["demo", str(out)])
     assert res.exit_code == 2 and "lasercal did not write it" in res.stderr
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_the_bundled_datas_coverage_warning_is_said_to_be_the_datas(tmp_path, monkeypatch):
+    import warnings
+    from types import SimpleNamespace
+
+    import lasercal.demo
+    from lasercal.errors import LasercalWarning
+
+    def fake(data, out, **_):
+        warnings.warn("image corners without any board corner: top-left", LasercalWarning,
+                      stacklevel=2)
+        return SimpleNamespace(rows=[("calibrate", "RMS", "0.035 px", "noise")], files={},
+                               summary={})
+
+    monkeypatch.setattr(lasercal.demo, "run_demo", fake)
+    res = runner.invoke(app, ["demo", str(tmp_path / "d")])
+    assert res.exit_code == 0, res.output
+    assert "note: the coverage warnings above are the bundled data's" in " ".join(
+        res.stdout.split())
+    # on the user's own data folder the warning is theirs: no note
+    res = runner.invoke(app, ["demo", str(tmp_path / "d2"), "--data", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "note:" not in res.stdout
