@@ -60,9 +60,10 @@ def navigate(
     calib: Annotated[Path, typer.Option(
         "--calib", exists=True, dir_okay=False, help="Rig file from lasercal calibrate.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("nav"),
-    fps: Annotated[float, typer.Option(min=0.1, help="Frame rate of image files and videos, "
-                                       "Hz (a bag's frames are timed by their stamps, a "
-                                       "camera's as they arrive).")] = 30.0,
+    fps: Annotated[float | None, typer.Option(
+        min=0.1, help="Frame rate of image files and videos, Hz (default: a lone video's own "
+        "rate, else 30; a bag's frames are timed by their stamps, a camera's as they "
+        "arrive).")] = None,
     poses: Annotated[Path | None, typer.Option(
         exists=True, dir_okay=False, help="The robot's recorded poses, CSV frame,t,x,y,theta "
         "(frame = input order): they place the obstacle and target memory instead of "
@@ -137,8 +138,9 @@ def navigate(
         stream = frame_inputs(inputs, twin=names, max_megapixels=max_megapixels,
                               select=select, device=device)
         camera_info = check_bag_camera(stream, camera_info_topic, rig.camera)
+        rate = _frame_rate(fps, stream)
         # with --every N the frames replayed are N frames of the recording apart
-        run = _NavRun(stream, pose_table, fps / every, cmd_tol=(cmd_tol_v, cmd_tol_omega))
+        run = _NavRun(stream, pose_table, rate[0] / every, cmd_tol=(cmd_tol_v, cmd_tol_omega))
         with ExitStack() as stack:
             compare = run.open_compare(stack, cmd_vel_topic, tmp)
             record = run.open_bag(stack, bag_out, rig)
@@ -152,8 +154,23 @@ def navigate(
                 record.finish()
             files = _write(tmp, result) + ([_COMPARE_FILE] if compare is not None else [])
     summary = _summary(result, stream, files, pose_source, run, camera_info, bag_out, messages)
+    summary["frame_rate"] = {"hz": round(rate[0], 6), "from": rate[1]}
     _report(summary, stream.describe(), out, quiet=quiet, json_out=json_out)
     check_strict(strict, n_skipped, n_all)
+
+
+def _frame_rate(fps: float | None, stream: FrameStream) -> tuple[float, str]:
+    """The recording's frame rate and where it came from: --fps, a lone video's own, 30 Hz."""
+    from lasercal.sensing.images import VIDEO_SUFFIXES, video_frame_rate
+
+    if fps is not None:
+        return fps, "--fps"
+    files = [on for on, _ in stream.plan.frames]
+    if len(files) == 1 and files[0].suffix.lower() in VIDEO_SUFFIXES:
+        rate = video_frame_rate(files[0])
+        if rate is not None:
+            return rate, f"{files[0]}"
+    return 30.0, "default"
 
 
 def _replay(run: _NavRun, rig: Rig, out: Path, *, preset: str, orientation: str | None,
@@ -288,6 +305,9 @@ def _extra_lines(summary: dict[str, Any]) -> list[str]:
     lines = []
     if summary["poses"] != "dead reckoning":
         lines.append(f"poses: recorded, from {summary['poses']}")
+    elif summary["frame_rate"]["from"] not in ("--fps", "default"):
+        lines.append(f"poses: dead-reckoned at {summary['frame_rate']['hz']:g} frames/s, the "
+                     f"rate of {summary['frame_rate']['from']}")
     c = summary["cmd_vel"]
     if c is not None:
         lines.append(_compare_line(c))

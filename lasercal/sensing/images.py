@@ -58,6 +58,7 @@ __all__ = [
     "find_twin",
     "iter_images",
     "load_image",
+    "video_frame_rate",
     "pair_twins",
     "plan_images",
     "prefetch",
@@ -404,6 +405,26 @@ def expand_inputs(inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[st
         warnings.warn(f"inputs: {len(twice)} file(s) given more than once (e.g. {kept}{also}); "
                       "each is used once", LasercalWarning, stacklevel=2)
     return out
+
+
+def video_frame_rate(path: str | os.PathLike[str]) -> float | None:
+    """The frame rate a video's container gives, Hz (None: it cannot be opened or gives none).
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    float or None
+    """
+    with _quiet_opencv():
+        cap = cv2.VideoCapture(str(path))
+    try:
+        rate = float(cap.get(cv2.CAP_PROP_FPS)) if cap.isOpened() else 0.0
+    finally:
+        cap.release()
+    return rate if np.isfinite(rate) and 0.1 <= rate <= 10_000 else None
 
 
 def _iter_video(path: Path, on_error: str, limits: ImageLimits) -> Iterator[ImageItem]:

@@ -274,3 +274,37 @@ def test_navigate_and_reconstruct_name_the_laser_colour_they_used(tmp_path, rig_
         res = runner.invoke(make_app(), [command, *frames, "--calib", str(rig_file), "-o",
                                          str(tmp_path / command), "--json", "--color", "blue"])
         assert json.loads(res.stdout)["laser_color"] == {"color": "blue", "source": "option"}
+
+
+def test_a_video_is_dead_reckoned_at_its_own_frame_rate(tmp_path):
+    import cv2
+
+    seq = CALIB_DATA / "sequence"
+    pngs = sorted(seq.glob("frame_*.png"))[:12]
+    frames = [cv2.imread(str(p)) for p in pngs]
+    video = tmp_path / "run.avi"       # lossless FFV1: the frames as the PNGs have them
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"FFV1"), 10.0,
+                             frames[0].shape[1::-1])
+    for f in frames:
+        writer.write(f)
+    writer.release()
+    rig = str(CALIB_DATA / "rig.yaml")
+
+    def run(*args):
+        res = runner.invoke(make_app(), ["navigate", *args, "--calib", rig, "-o",
+                                         str(tmp_path / f"n{len(list(tmp_path.iterdir()))}"),
+                                         "--json"])
+        assert res.exit_code == 0, res.output
+        return json.loads(res.stdout)
+
+    own = run(str(video))
+    assert own["frame_rate"] == {"hz": 10.0, "from": str(video)}
+    png = run(*map(str, pngs), "--fps", "10")
+    assert png["frame_rate"] == {"hz": 10.0, "from": "--fps"}
+    np.testing.assert_allclose(own["final_pose"], png["final_pose"], atol=1e-4)
+    given = run(str(video), "--fps", "30")   # --fps wins: a third of the path
+    assert given["frame_rate"]["from"] == "--fps"
+    assert np.hypot(*np.subtract(own["final_pose"], given["final_pose"])[:2]) > 0.05
+    res = runner.invoke(make_app(), ["navigate", str(video), "--calib", rig, "-o",
+                                     str(tmp_path / "human")])
+    assert "dead-reckoned at 10 frames/s, the rate of" in " ".join(res.stdout.split())
