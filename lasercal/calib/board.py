@@ -32,7 +32,8 @@ from lasercal.calib.corner_refine import refine_corners_symmetric
 from lasercal.errors import ConfigError
 from lasercal.scene import Checkerboard
 
-__all__ = ["BoardConfig", "BoardDetection", "alternative_board_sizes", "detect_board", "to_gray"]
+__all__ = ["BoardConfig", "BoardDetection", "alternative_board_sizes", "board_extends",
+           "detect_board", "to_gray"]
 
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
 
@@ -256,6 +257,64 @@ def alternative_board_sizes(
 
     found = [s for s in found if same_way(s) or (s[1], s[0]) not in found]
     return sorted(found, key=lambda s: not same_way(s))
+
+
+def board_extends(image: NDArray[np.generic], corners_uv: NDArray[np.float64],
+                  board: Checkerboard) -> tuple[int, int] | None:
+    """The larger board a detection is part of, when the checker pattern goes on past its grid.
+
+    A board given one corner short (``--board 8x6`` on a 9x6 board) is found inside the real
+    one, and the fit on part of the board says nothing about it. On each side, the grid's last
+    three lines of corners are extrapolated (quadratically: lens distortion bends them) two
+    lines further, and the image is read at the centres of the outermost squares and of the
+    squares a larger board would have beyond them: on a board's margin those are alike, on
+    more squares they alternate against the outermost ones, as strongly.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array
+    corners_uv : (cols * rows, 2) float array
+        The detection's inner corners, in ``board.corners_board()`` order.
+    board : Checkerboard
+        The size the corners were found as.
+
+    Returns
+    -------
+    (cols, rows) or None
+        The inner corners of the larger board (one more per extending side), or None.
+    """
+    gray = np.asarray(cv2.GaussianBlur(to_gray(image).astype(np.float32), (0, 0), 1.5),
+                      np.float32)
+    c, r = board.cols, board.rows
+    g = np.asarray(corners_uv, np.float64).reshape(r, c, 2)
+    lines = {"left": g.transpose(1, 0, 2), "right": g.transpose(1, 0, 2)[::-1],
+             "top": g, "bottom": g[::-1]}   # first line of each: the outermost corners
+    more = {side for side, ln in lines.items() if len(ln) >= 3 and ln.shape[1] >= 4
+            and _continues(gray, ln)}
+    if not more:
+        return None
+    return c + len(more & {"left", "right"}), r + len(more & {"top", "bottom"})
+
+
+def _continues(gray: NDArray[np.float32], ln: NDArray[np.float64]) -> bool:
+    """Whether the squares go on beyond corner line ``ln[0]`` (``ln[1]``, ``ln[2]`` inward)."""
+    out1 = 3 * ln[0] - 3 * ln[1] + ln[2]               # the next line of corners, extrapolated
+    out2 = 3 * out1 - 3 * ln[0] + ln[1]                # and the one after
+
+    def centres(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        uv = (a[1:] + a[:-1] + b[1:] + b[:-1]) / 4     # centres of the squares between a and b
+        inside = ((uv >= 0) & (uv <= np.array(gray.shape[::-1]) - 1)).all(axis=1)
+        iu = np.round(uv).astype(int)
+        val = gray[iu[:, 1].clip(0, gray.shape[0] - 1), iu[:, 0].clip(0, gray.shape[1] - 1)]
+        return np.where(inside, val, np.nan)
+
+    edge, beyond = centres(ln[0], out1), centres(out1, out2)
+    ok = np.isfinite(edge) & np.isfinite(beyond)
+    if ok.sum() < 3:
+        return False
+    a, b = beyond[ok] - beyond[ok].mean(), edge[ok] - edge[ok].mean()
+    norm = float(np.sqrt((a @ a) * (b @ b)))
+    return norm > 0 and float(a @ b) / norm < -0.9 and float(np.ptp(a)) > 0.5 * float(np.ptp(b))
 
 
 _CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE

@@ -26,7 +26,12 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lasercal.calib.board import BoardConfig, alternative_board_sizes, detect_board
+from lasercal.calib.board import (
+    BoardConfig,
+    alternative_board_sizes,
+    board_extends,
+    detect_board,
+)
 from lasercal.calib.intrinsics import IntrinsicsConfig, IntrinsicsResult, calibrate_intrinsics
 from lasercal.camera import Camera
 from lasercal.errors import InputImageError, LasercalError, LasercalWarning
@@ -308,16 +313,26 @@ def _board_hint(views: DetectedViews, board: Checkerboard) -> str:
     return ""
 
 
-def _warn_if_inside_a_larger_board(name: str, board: Checkerboard) -> None:
-    """Warn when a larger board is found where ``board`` was: it may be part of the real one."""
-    gray = cv2.imread(name, cv2.IMREAD_GRAYSCALE)
-    sizes = [] if gray is None else alternative_board_sizes(gray, board)
-    larger = [s for s in sizes if s[0] * s[1] > board.cols * board.rows]
-    if larger:
-        c, r = larger[0]
-        warnings.warn(f"{name}: a {c}x{r} board is found where the {board.cols}x{board.rows} one "
-                      f"is: if that is your board, give --board {c}x{r} (--board counts INNER "
-                      "corners); a part of the board fits worse than the whole", LasercalWarning,
+def _warn_if_inside_a_larger_board(found: Sequence[tuple[str, NDArray[np.float64]]],
+                                   board: Checkerboard, n_check: int = 5) -> None:
+    """Warn when the checker pattern goes on past the grid found (:func:`board_extends`).
+
+    Up to ``n_check`` views spread over those found are read again; two that agree (one, of
+    fewer than three found) make the warning.
+    """
+    pick = np.unique(np.linspace(0, len(found) - 1, min(n_check, len(found))).round().astype(int))
+    sizes = []
+    for i in pick:
+        gray = cv2.imread(found[i][0], cv2.IMREAD_GRAYSCALE)
+        size = None if gray is None else board_extends(gray, found[i][1], board)
+        if size is not None:
+            sizes.append((size, found[i][0]))
+    if len(sizes) >= min(2, len(pick)):
+        (c, r), name = sizes[0]
+        warnings.warn(f"{name}: the checker pattern goes on past the {board.cols}x{board.rows} "
+                      f"corners found ({len(sizes)} of {len(pick)} views checked): if the board "
+                      f"is {c}x{r}, give --board {c}x{r} (--board counts INNER corners); a part "
+                      "of the board calibrates worse than the whole", LasercalWarning,
                       stacklevel=2)
 
 
@@ -386,7 +401,7 @@ def _calibrate_camera(spec: PathSpec, board: Checkerboard, *, board_config: Boar
             f"(10 or more recommended); not found in: "
             f"{_list_files([n for n, r in _reasons(views) if r is not None])}"
             f"{_board_hint(views, board)}")
-    _warn_if_inside_a_larger_board(found[0][0], board)
+    _warn_if_inside_a_larger_board(found, board)
     result = calibrate_intrinsics([c for _, c in found], board, views.image_size,
                                   names=[Path(n).name for n, _ in found], config=config)
     return result, views

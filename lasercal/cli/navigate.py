@@ -169,7 +169,7 @@ def _frame_rate(fps: float | None, stream: FrameStream) -> tuple[float, str]:
     if len(files) == 1 and files[0].suffix.lower() in VIDEO_SUFFIXES:
         rate = video_frame_rate(files[0])
         if rate is not None:
-            return rate, f"{files[0]}"
+            return rate, str(files[0])
     return 30.0, "default"
 
 

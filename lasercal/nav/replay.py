@@ -291,9 +291,9 @@ def replay_sequence(
     integrated with the kinematics (eq 19, corrected), each held until the next frame: by the
     frames' capture times where the source gives them (:attr:`FrameInput.time_s`: a bag's
     stamps, a live source's arrival times; frames dropped or not selected lengthen the
-    interval), else ``1 / fps`` per frame. The recorded
-    robot did not necessarily follow these commands, so a dead-reckoned trajectory is what the
-    policy would have driven, not where the camera was: on a real recording, give the poses.
+    interval), else ``1 / fps`` per frame. The recorded robot did not necessarily follow these
+    commands, so a dead-reckoned trajectory is what the policy would have driven, not where the
+    camera was: on a real recording, give the poses.
 
     Parameters
     ----------

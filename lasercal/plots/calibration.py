@@ -82,14 +82,14 @@ def plot_residuals(ax: Axes, result: IntrinsicsResult, *, scale: float | None = 
     gu, gv = np.meshgrid(cu, cv)
     ax.quiver(gu[ok], gv[ok], mean[ok][:, 0] * 4 * scale, mean[ok][:, 1] * 4 * scale,
               angles="xy", scale_units="xy", scale=1, color="tab:red", width=0.005,
-              label=f"cell means, x{4 * scale:.0f}")
+              label=f"cell means (arrows {4 * scale:.0f}x the mean)")
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     ax.set_aspect("equal")
     ax.set_xlabel("u (px)")
     ax.set_ylabel("v (px)")
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(f"residuals, arrows x{scale:.0f} their length (RMS {result.rms_px:.3f} px)")
+    ax.set_title(f"residuals (arrows {scale:.0f}x the residual; RMS {result.rms_px:.3f} px)")
     return ax
 
 

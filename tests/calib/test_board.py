@@ -3,7 +3,13 @@ import cv2
 import numpy as np
 import pytest
 
-from lasercal.calib.board import BoardConfig, alternative_board_sizes, detect_board, to_gray
+from lasercal.calib.board import (
+    BoardConfig,
+    alternative_board_sizes,
+    board_extends,
+    detect_board,
+    to_gray,
+)
 from lasercal.camera import Camera
 from lasercal.scene import Checkerboard
 from lasercal.sim.render import Renderer
@@ -191,3 +197,37 @@ def test_real_views_not_worse_with_the_symmetry_refinement():
         assert len(res.view_names) == 13
         rms[refine] = res.rms_px
     assert rms["symmetry"] < rms["subpix"]
+
+
+def _parts(corners):
+    """A 9x6 detection and parts of it, as a board given short would be found."""
+    g = corners.reshape(6, 9, 2)
+    return [((9, 6), g), ((8, 6), g[:, :8]), ((8, 6), g[:, 1:]), ((7, 6), g[:, 1:8]),
+            ((9, 5), g[:5]), ((7, 4), g[1:5, 1:8])]
+
+
+def test_a_board_given_short_is_seen_to_go_on(views):
+    for v in views:
+        det = detect_board(v.image, BOARD)
+        for (c, r), part in _parts(det.corners_uv):
+            found = board_extends(v.image, part.reshape(-1, 2), Checkerboard(c, r, 0.025))
+            assert found == (None if (c, r) == (9, 6) else (9, 6)), (c, r)
+
+
+@pytest.mark.skipif(not (SHARED_DATA / "opencv_right").is_dir(), reason="needs ../shared")
+def test_real_boards_are_not_seen_to_go_on_and_some_parts_are():
+    # OpenCV's 13 photos of a 9x6 board: the whole board never (the background is no checker
+    # pattern); its parts mostly, never as more than the board: measured 52 of the 65 parts
+    # (past the board's last corner column, its squares are dim and curved: missed there)
+    hits = 0
+    for path in sorted((SHARED_DATA / "opencv_right").glob("*.jpg")):
+        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        det = detect_board(gray, BOARD)
+        for (c, r), part in _parts(det.corners_uv):
+            found = board_extends(gray, part.reshape(-1, 2), Checkerboard(c, r, 0.025))
+            if (c, r) == (9, 6):
+                assert found is None, path.name
+            else:
+                assert found is None or (found[0] <= 9 and found[1] <= 6), path.name
+                hits += found is not None
+    assert hits >= 45

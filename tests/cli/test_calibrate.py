@@ -96,13 +96,19 @@ def test_a_board_one_corner_short_is_named_with_the_real_size(app, views_dir, tm
                 "--no-cache")
     assert r.exit_code == 2
     assert "found in only" in r.stderr and "try --board 9x6" in r.stderr
-    # found where a larger board is: a warning names it; the right size gives none
-    view = str(sorted(views_dir.glob("*.png"))[0])
-    with pytest.warns(LasercalWarning, match="a 9x6 board is found where the 8x6 one is"):
-        _warn_if_inside_a_larger_board(view, Checkerboard(8, 6, 0.025))
+    # found inside a larger board: a warning names it; the whole board gives none
+    from lasercal.calib.board import detect_board
+
+    views = [str(p) for p in sorted(views_dir.glob("*.png"))]
+    whole = [(p, detect_board(cv2.imread(p), Checkerboard(9, 6, 0.025)).corners_uv)
+             for p in views]
+    part = [(p, c.reshape(6, 9, 2)[:, :8].reshape(-1, 2)) for p, c in whole]
+    with pytest.warns(LasercalWarning, match=r"goes on past the 8x6 corners found \(. of . "
+                      r"views checked\): if the board is 9x6, give --board 9x6"):
+        _warn_if_inside_a_larger_board(part, Checkerboard(8, 6, 0.025))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _warn_if_inside_a_larger_board(view, Checkerboard(9, 6, 0.025))
+        _warn_if_inside_a_larger_board(whole, Checkerboard(9, 6, 0.025))
 
 
 def test_a_view_whose_corners_went_in_two_rounds_is_one_row():
