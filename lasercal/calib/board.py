@@ -224,9 +224,8 @@ def alternative_board_sizes(
 ) -> list[tuple[int, int]]:
     """Board sizes near ``board`` (swapped, +-1 corner) that the classic detector finds.
 
-    Used for the hint when the requested size is found in too few images (most often squares
-    were counted instead of inner corners), and for the warning when a larger board is found
-    where the requested one is (a board given one corner short is found inside the real one).
+    Used for the hint when the requested size is found in too few images: most often squares
+    were counted instead of inner corners, or a corner was left out.
 
     Parameters
     ----------

@@ -317,8 +317,8 @@ def _warn_if_inside_a_larger_board(found: Sequence[tuple[str, NDArray[np.float64
                                    board: Checkerboard, n_check: int = 5) -> None:
     """Warn when the checker pattern goes on past the grid found (:func:`board_extends`).
 
-    Up to ``n_check`` views spread over those found are read again; two that agree (one, of
-    fewer than three found) make the warning.
+    Up to ``n_check`` views spread over those found are read again; the warning needs two in
+    which the pattern goes on (one when only one view was found).
     """
     pick = np.unique(np.linspace(0, len(found) - 1, min(n_check, len(found))).round().astype(int))
     sizes = []

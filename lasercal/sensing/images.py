@@ -58,10 +58,10 @@ __all__ = [
     "find_twin",
     "iter_images",
     "load_image",
-    "video_frame_rate",
     "pair_twins",
     "plan_images",
     "prefetch",
+    "video_frame_rate",
 ]
 
 #: File name endings read as still images (lower case).
