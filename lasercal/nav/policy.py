@@ -236,7 +236,7 @@ def decide(
         return _blind_decision(state, goal, config, "no stripe detected")
     dark = _dark_corridor(frame_map, goal, robot_width_m=config.robot_width_m,
                           safe_distance_m=config.table1.safe_distance_m, blind=config.blind)
-    if dark[0] > config.blind.fraction * dark[1]:
+    if _too_dark(dark, config.blind):
         return _blind_decision(state, goal, config, "no stripe in the corridor ahead (" + (
             f"{dark[0]} of its {dark[1]} scan columns dark)" if dark[1] else "no scan columns)"))
     obstacles = _not_target(frame_map.obstacles, goal, config)
@@ -322,9 +322,13 @@ def stripe_missing(frame_map: FrameMap, goal: tuple[float, float] | None, *,
     -------
     bool
     """
-    dark, n = _dark_corridor(frame_map, goal, robot_width_m=robot_width_m,
-                             safe_distance_m=safe_distance_m, blind=blind)
-    return dark > blind.fraction * n
+    return _too_dark(_dark_corridor(frame_map, goal, robot_width_m=robot_width_m,
+                                    safe_distance_m=safe_distance_m, blind=blind), blind)
+
+
+def _too_dark(dark: tuple[int, int], blind: BlindConfig) -> bool:
+    """More than ``blind.fraction`` of the corridor's columns dark (:func:`_dark_corridor`)."""
+    return dark[0] > blind.fraction * dark[1]
 
 
 def _dark_corridor(frame_map: FrameMap, goal: tuple[float, float] | None, *,
