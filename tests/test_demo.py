@@ -75,10 +75,11 @@ def test_the_bundled_datas_coverage_warning_is_said_to_be_the_datas(tmp_path, mo
     from types import SimpleNamespace
 
     import lasercal.demo
+    from lasercal.calib.intrinsics import COVERAGE_WARNING
     from lasercal.errors import LasercalWarning
 
     def fake(data, out, **_):
-        warnings.warn("image corners without any board corner: top-left", LasercalWarning,
+        warnings.warn(f"{COVERAGE_WARNING}: top-left", LasercalWarning,
                       stacklevel=2)
         return SimpleNamespace(rows=[("calibrate", "RMS", "0.035 px", "noise")], files={},
                                summary={})

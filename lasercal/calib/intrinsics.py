@@ -28,6 +28,7 @@ from lasercal.frames import T_from_rvec_tvec
 from lasercal.scene import Checkerboard
 
 __all__ = [
+    "COVERAGE_WARNING",
     "IntrinsicsConfig",
     "IntrinsicsResult",
     "calibrate_intrinsics",
@@ -35,6 +36,9 @@ __all__ = [
     "projection_difference",
     "residual_cell_means",
 ]
+
+#: How the warning about image corners without any board corner begins (the demo knows it).
+COVERAGE_WARNING = "image corners without any board corner"
 
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
 _DIST_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
@@ -722,7 +726,7 @@ def _warnings(r: IntrinsicsResult, corners: list[NDArray], image_size: tuple[int
                     "intrinsics")
     missing = _unobserved_corners(corners, image_size, config.corner_region)
     if missing:
-        msgs.append(f"image corners without any board corner: {', '.join(missing)}; distortion "
+        msgs.append(f"{COVERAGE_WARNING}: {', '.join(missing)}; distortion "
                     "there is extrapolated: add views with the board in those corners")
     msgs += _tilt_warnings(r.T_cam_board, r.tilt_deg, config.min_tilt_deg)
     if r.cross_validation_px is not None and r.cross_validation_expected_px is not None:

@@ -32,6 +32,7 @@ def demo(
 
     Example: lasercal demo demo_out
     """
+    from lasercal.calib.intrinsics import COVERAGE_WARNING
     from lasercal.demo import run_demo
 
     quiet = quiet or json_out
@@ -57,7 +58,7 @@ def demo(
     console.print(table)
     for name, path in result.files.items():
         console.print(f"  {name:12s} {path}")
-    if data is None and any("image corners without any board corner" in w for w in warned):
+    if data is None and any(COVERAGE_WARNING in w for w in warned):
         console.print("note: the coverage warnings above are the bundled data's, not your "
                       "machine's: its board views leave the image corners out, as many first "
                       "captures do, and lasercal says so as it would of yours")
