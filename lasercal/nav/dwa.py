@@ -11,12 +11,15 @@ in between, back off.
 
 The map is Table 1's memory (:func:`lasercal.nav.memory.update_memory`: the same returns of the
 same sensor, the same cells, target exclusion and forgetting by age and by motion, the robot's
-odometry drift) with one difference: Table 1 forgets a return 1.5 m away, beyond where its
+odometry drift) with two differences. Table 1 forgets a return 1.5 m away, beyond where its
 decision looks, and a global planner needs the rest: without it, a dead end the robot has backed
 out of is open floor again 1.5 m later, and the path leads back in. Here returns are kept up to
-``map_range_m``. The local DWA sees only returns within its arcs' reach (1.05 m by default),
-which both memories hold alike. Without a known target the goal is ``heading_goal_m`` ahead
-along the start heading, as Table 1's pre-determined direction.
+``map_range_m``. And Table 1 keeps a return for 100 s and 16 m of motion, for its retrace
+(:mod:`lasercal.nav.retrace`); here for 30 s and 4 m (``memory``), the horizon both planners
+shared before: kept as long as Table 1's, ``dwa`` reached 60 % of the BARN sample on the exact
+scan (20 % collisions) against 70 %. The local DWA sees only returns within its arcs' reach
+(1.05 m by default), which both memories hold alike. Without a known target the goal is
+``heading_goal_m`` ahead along the start heading, as Table 1's pre-determined direction.
 
 Scan columns without a return are read as Table 1 reads them
 (:func:`lasercal.nav.policy.stripe_missing`): when most of the corridor ahead has none, the
@@ -110,7 +113,8 @@ class DWAPlannerConfig:
     recovery : RecoveryConfig
     memory : MemoryConfig
         The obstacle memory: Table 1's (:class:`lasercal.nav.policy.PolicyConfig` ``.memory``),
-        but with returns kept up to ``map_range_m`` from the robot.
+        but with returns kept up to ``map_range_m`` from the robot, and for ``frames`` and
+        ``travel_m`` of this config (module docstring).
     map_range_m : float
         Returns are forgotten beyond this distance from the robot (if more than
         ``memory.range_m``): the global map's extent (module docstring).
@@ -137,7 +141,7 @@ class DWAPlannerConfig:
     dwa: DWAConfig = field(default_factory=lambda: DWAConfig(horizon_s=1.0))
     grid: GridConfig = field(default_factory=GridConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
-    memory: MemoryConfig = field(default_factory=MemoryConfig)
+    memory: MemoryConfig = field(default_factory=lambda: MemoryConfig(frames=900, travel_m=4.0))
     map_range_m: float = 6.0
     robot_width_m: float = 0.40
     target_exclusion_m: float = 0.3

@@ -28,8 +28,8 @@ from lasercal.errors import ConfigError
 from lasercal.frames import robot_to_world_xy, world_to_robot_xy, wrap_angle
 from lasercal.sensing.localmap import FrameMap
 
-__all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "points_in_robot", "target_in_robot",
-           "update_memory"]
+__all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "points_in_robot", "remember",
+           "target_in_robot", "update_memory"]
 
 _PACK = 2**31  # cell indices below this pack into one int64 (_first_per_cell)
 
@@ -45,6 +45,12 @@ class MemoryConfig:
     travel_m : float
         Motion (path length plus half the width times the rotation) after which a remembered
         point is forgotten: odometry drift grows with it.
+
+    ``frames`` (100 s at 30 Hz) and ``travel_m`` are long because a robot that turns, retraces
+    and tries again in one pocket of clutter (:mod:`lasercal.nav.retrace`) spends a minute
+    and many metres of motion beside posts it saw at the start and must still avoid: with 30 s
+    and 4 m it forgot them and struck them in the BARN sample. The price is odometry drift
+    over those metres, and an obstacle that has moved away is remembered as long.
     stride : int
         Keep every ``stride``-th obstacle column of the scan.
     range_m : float
@@ -53,8 +59,8 @@ class MemoryConfig:
         One remembered point (the freshest) per square cell of this side (0: every point).
     """
 
-    frames: int = 900
-    travel_m: float = 4.0
+    frames: int = 3000
+    travel_m: float = 16.0
     stride: int = 1
     range_m: float = 1.5
     cell_m: float = 0.03
@@ -203,6 +209,29 @@ def _remember_obstacles(
         xy, age, seen = xy[first], age[first], seen[first]
     return {"xy": xy, "age": age, "seen_travel_m": seen, "view_rad": view, "travel_m": travel,
             "last_pose": (float(pose[0]), float(pose[1]), float(pose[2]))}
+
+
+def remember(state: MemoryState, xy_odom: NDArray[np.float64]) -> MemoryState:
+    """The memory with obstacle points added as if seen this frame (odometry frame, (N, 2)).
+
+    For obstacles the policy infers rather than sees (:func:`lasercal.nav.retrace.wedge_points`);
+    they are forgotten as seen ones are.
+
+    Parameters
+    ----------
+    state : MemoryState
+    xy_odom : (N, 2) float array
+        Metres.
+
+    Returns
+    -------
+    MemoryState
+    """
+    n = len(xy_odom)
+    return replace(state, xy=np.concatenate([np.asarray(xy_odom, np.float64), state.xy]),
+                   age=np.concatenate([np.zeros(n, np.int_), state.age]),
+                   seen_travel_m=np.concatenate([np.full(n, state.travel_m),
+                                                 state.seen_travel_m]))
 
 
 def _first_per_cell(cell: NDArray[np.int64]) -> NDArray[np.intp]:

@@ -5,7 +5,8 @@ by Visually Recognizing Laser Patterns" (Table 1) on one frame. It has no plan b
 in clutter that makes the robot swing left and right in front of the same obstacle and clip
 obstacles that have left the 56 deg field of view. :func:`decide` composes it with a short-lived
 map (:mod:`lasercal.nav.memory`), a detour it commits to (:mod:`lasercal.nav.detour`) and, for
-a long robot, a check of its corners' sweep when it turns (:mod:`lasercal.nav.sweep`); Table 1
+a long robot, a check of its corners' sweep when it turns (:mod:`lasercal.nav.sweep`) and a
+retrace of its trail when that check wedges it between posts (:mod:`lasercal.nav.retrace`); Table 1
 still decides *whether* to avoid, which side it prefers and when a gap is taken, and every
 decision keeps its reason and ``d_l, d_r, d_p, d_m``. :class:`PolicyConfig` holds the parts'
 configs and the fields they share; :class:`PolicyState` the parts' states.
@@ -32,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lasercal.errors import ConfigError
-from lasercal.frames import wrap_angle
+from lasercal.frames import robot_to_world_xy, world_to_robot_xy, wrap_angle
 from lasercal.nav.control import (
     ControlConfig,
     WheelCommand,
@@ -54,10 +55,21 @@ from lasercal.nav.memory import (
     MemoryState,
     goal_bearing,
     points_in_robot,
+    remember,
     target_in_robot,
     update_memory,
 )
-from lasercal.nav.sweep import SweepConfig, sweep_guard
+from lasercal.nav.global_planner import cost_grid, lookahead_point, plan_path
+from lasercal.nav.kinematics import DriveSpec
+from lasercal.nav.retrace import (
+    RetraceConfig,
+    RetraceState,
+    record_pose,
+    retrace_step,
+    watch_rocking,
+    wedge_points,
+)
+from lasercal.nav.sweep import STOPPED, SweepConfig, sweep_guard
 from lasercal.nav.table1 import Decision, NavDecision, Table1Config, table1_decision
 from lasercal.sensing.localmap import FrameMap, Obstacle
 
@@ -126,6 +138,8 @@ class PolicyConfig:
         The handling of a missing stripe.
     sweep : SweepConfig
         The check of a turn's sweep (with ``robot_length_m``).
+    retrace : RetraceConfig
+        When the sweep check wedges the robot, and how far it retraces its trail.
     """
 
     robot_width_m: float = 0.40
@@ -139,6 +153,7 @@ class PolicyConfig:
     detour: DetourConfig = field(default_factory=DetourConfig)
     blind: BlindConfig = field(default_factory=BlindConfig)
     sweep: SweepConfig = field(default_factory=SweepConfig)
+    retrace: RetraceConfig = field(default_factory=RetraceConfig)
 
     def __post_init__(self) -> None:
         for name in ("robot_width_m", "cruise_wheel_speed_rad_s"):
@@ -167,6 +182,8 @@ class PolicyState:
         The target was reached; the robot stays stopped.
     sweep_turn : float
         The turn the sweep guard imposed last frame (+1 left, -1 right, 0 none).
+    retrace : RetraceState
+        The trail of odometry poses, the rocking counted, a retrace in progress.
     """
 
     memory: MemoryState = field(default_factory=MemoryState)
@@ -174,6 +191,7 @@ class PolicyState:
     blind_frames: int = 0
     arrived: bool = False
     sweep_turn: float = 0.0
+    retrace: RetraceState = field(default_factory=RetraceState)
 
 
 def decide(
@@ -228,6 +246,12 @@ def decide(
                            target_exclusion_m=config.target_exclusion_m, config=config.memory)
     state = replace(state, memory=memory)
     goal = target_in_robot(memory, pose)
+    if state.retrace.left_m > 0:
+        back, trail = retrace_step(state.retrace, pose)
+        if back is not None:
+            return back, replace(state, retrace=trail)
+        state = replace(state, retrace=replace(trail, guided_m=config.retrace.guide_m))
+    state = replace(state, retrace=record_pose(state.retrace, pose, config.retrace))
     if state.arrived or (goal is not None and np.hypot(*goal) <= config.d_s
                          + config.arrive_tolerance_m):
         return (NavDecision(Decision.ARRIVED, "target within d_s", goal_robot=goal,
@@ -242,20 +266,59 @@ def decide(
     obstacles = _not_target(frame_map.obstacles, goal, config)
     raw = table1_decision(obstacles, robot_width_m=config.robot_width_m, config=config.table1)
     pts, unseen = points_in_robot(memory, pose)
-    decision, detour_state = _avoid(raw, state.detour, goal, pose, pts, memory, config)
+    planned = _planned_way(memory, goal, pose, config) if state.retrace.guided_m > 0 else None
+    decision, detour_state = _avoid(raw, state.detour, goal, pose, pts, memory, config, planned)
     decision = side_guard(decision, pts[unseen], robot_width_m=config.robot_width_m,
                           config=config.detour)
     decision, held = sweep_guard(decision, pts, state.sweep_turn,
                                  robot_width_m=config.robot_width_m,
                                  robot_length_m=config.robot_length_m, config=config.sweep)
-    return decision, replace(state, detour=detour_state, blind_frames=0, sweep_turn=held)
+    trail, wedged = watch_rocking(state.retrace, pose, started=held != 0 and not state.sweep_turn,
+                                  stopped=decision.reason.endswith(STOPPED),
+                                  config=config.retrace)
+    state = replace(state, detour=detour_state, blind_frames=0, sweep_turn=held, retrace=trail)
+    if wedged and config.robot_length_m is not None:
+        return _wedged(state, pose, config)
+    return decision, state
+
+
+def _wedged(state: PolicyState, pose: NDArray[np.float64], config: PolicyConfig
+            ) -> tuple[NavDecision, PolicyState]:
+    """Remember where the robot is wedged, and take the first step of the retrace."""
+    assert config.robot_length_m is not None, "only the sweep guard wedges, with a length"
+    mark = wedge_points(pose, robot_width_m=config.robot_width_m,
+                        robot_length_m=config.robot_length_m, config=config.retrace)
+    state = replace(state, memory=remember(state.memory, mark), sweep_turn=0.0)
+    back, trail = retrace_step(state.retrace, pose)
+    state = replace(state, retrace=trail)
+    if back is None:  # no trail behind: the first frame
+        return NavDecision(Decision.KEEP_HEADING, "wedged, no trail to retrace: stopped",
+                           forward_scale=0.0), state
+    return back, state
 
 
 def _avoid(raw: NavDecision, state: DetourState, goal: tuple[float, float] | None,
            pose: NDArray[np.float64], pts: NDArray[np.float64], memory: MemoryState,
-           config: PolicyConfig) -> tuple[NavDecision, DetourState]:
-    """Table 1's gap, the free way to the goal, or a committed detour."""
+           config: PolicyConfig, planned: tuple[float, float] | None = None
+           ) -> tuple[NavDecision, DetourState]:
+    """Table 1's gap, the free way to the goal, or a committed detour.
+
+    After a retrace (``planned``: the planned path's bearing and distance) the path's way
+    instead of the goal's, and no gap.
+    """
     width, cfg = config.robot_width_m, config.detour
+    if planned is not None:
+        bearing, dist = planned
+        if raw.kind is Decision.KEEP_HEADING and way_is_free(state, pts, bearing, dist,
+                                                             robot_width_m=width, config=cfg):
+            if footprint_blocked(pts, robot_width_m=width, config=cfg):
+                kind = Decision.TURN_LEFT if bearing > 0 else Decision.TURN_RIGHT
+                return NavDecision(kind, "after a retrace, planned way clear, footprint not: "
+                                   "turn in place", forward_scale=0.0), state
+            return NavDecision(Decision.KEEP_HEADING, "after a retrace: along the planned path",
+                               heading_error=bearing), state
+        return detour(raw, state, bearing=bearing, odom_pose=pose, pts=pts, robot_width_m=width,
+                      config=cfg)
     if raw.kind is Decision.PASS_GAP and not footprint_blocked(pts, robot_width_m=width,
                                                                config=cfg):
         return raw, end_detour(state, pose, clear=False)
@@ -265,6 +328,26 @@ def _avoid(raw: NavDecision, state: DetourState, goal: tuple[float, float] | Non
         return _free_decision(state, goal, bearing, pose, pts, config)
     return detour(raw, state, bearing=bearing, odom_pose=pose, pts=pts, robot_width_m=width,
                   config=cfg)
+
+
+def _planned_way(memory: MemoryState, goal: tuple[float, float] | None,
+                 pose: NDArray[np.float64], config: PolicyConfig) -> tuple[float, float]:
+    """Bearing and distance (robot frame) of the shortest path's point ``lookahead_m`` ahead.
+
+    The path runs through the remembered map to the target, or without one 5 m along the
+    pre-determined direction (:mod:`lasercal.nav.retrace`).
+    """
+    rc = config.retrace
+    if goal is not None:
+        goal_xy = robot_to_world_xy(pose, [goal])[0]
+    else:
+        heading = memory.heading_odom or 0.0
+        goal_xy = pose[:2] + 5.0 * np.array([np.cos(heading), np.sin(heading)])
+    grid = cost_grid(memory.xy, pose[:2], goal_xy,
+                     robot_radius_m=config.robot_width_m / 2 + rc.clearance_m)
+    path = plan_path(grid, pose[:2], goal_xy)
+    x, y = world_to_robot_xy(pose, [lookahead_point(path.xy, pose[:2], rc.lookahead_m)])[0]
+    return float(np.arctan2(y, x)), float(np.hypot(x, y))
 
 
 def _free_decision(
@@ -379,8 +462,13 @@ def wheel_command(
     *,
     config: PolicyConfig = PolicyConfig(),
     control: ControlConfig | None = None,
+    drive: DriveSpec | None = None,
+    period_s: float = 1.0 / 30.0,
 ) -> WheelCommand:
     """Wheel speeds for a decision: eq 21 for turns, eq 22 for set points, straight otherwise.
+
+    A ``retrace`` decision's arc is driven exactly over ``period_s`` (slower, along the same
+    arc, where the wheel-speed limit requires).
 
     Parameters
     ----------
@@ -389,6 +477,10 @@ def wheel_command(
         For the cruise speed of ``keep_heading``.
     control : ControlConfig, optional
         Gains and wheel-speed limit (``ControlConfig()`` by default).
+    drive : DriveSpec, optional
+        Wheel radius and half axle, for a ``retrace`` arc (``DriveSpec()`` by default).
+    period_s : float
+        The control period a command holds, seconds, for a ``retrace`` arc.
 
     Returns
     -------
@@ -403,6 +495,11 @@ def wheel_command(
     k = decision.kind
     if k is Decision.ARRIVED:
         return WheelCommand(0.0, 0.0)
+    if decision.arc is not None:
+        drive = DriveSpec() if drive is None else drive
+        v, w = decision.arc[0] / period_s, decision.arc[1] / period_s
+        r, s = drive.wheel_radius_m, drive.half_axle_m
+        return saturate((v - w * s) / r, (v + w * s) / r, control.max_wheel_speed_rad_s)
     if k in (Decision.TURN_LEFT, Decision.TURN_RIGHT):
         side: Literal["left", "right"] = "left" if k is Decision.TURN_LEFT else "right"
         return turn_command(side, config=control, forward_scale=decision.forward_scale)

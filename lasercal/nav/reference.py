@@ -60,8 +60,9 @@ class DWAConfig:
     memory_frames, memory_range_m, memory_stride : int, float, int
         Obstacle memory of the closed loop (:func:`remember_points`): frames a return is kept,
         the range beyond which it is dropped, every ``memory_stride``-th scan point. The
-        defaults are the Table 1 policy's horizon (:class:`lasercal.nav.memory.MemoryConfig`),
-        so that the two planners plan on the same remembered obstacles.
+        horizon of ``dwa`` (:class:`lasercal.nav.dwa.DWAPlannerConfig`), 30 s: the Table 1
+        policy keeps returns longer for its retrace (:class:`lasercal.nav.memory.MemoryConfig`),
+        and DWA alone, kept as long, reached 60 % of the BARN sample against 70 %.
     """
 
     max_speed_m_s: float = 0.4

@@ -434,7 +434,8 @@ class _Run:
                              config=self.target)
         goal = None if seen is None else seen.position_robot
         dec, self.state = decide(fm, goal, self.state, odom_pose=self.pose, config=self.policy)
-        cmd = wheel_command(dec, config=self.policy, control=self.control)
+        cmd = wheel_command(dec, config=self.policy, control=self.control,
+                            drive=self.drive, period_s=self.period_s)
         world = robot_to_world_xy(self.pose, fm.points_robot[~fm.point_floor, :2])
         self.obstacles.add(np.column_stack([world, np.zeros(len(world))]))
         if item.time_s is not None and self.t0 is None:

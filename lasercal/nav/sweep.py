@@ -24,7 +24,9 @@ from numpy.typing import NDArray
 from lasercal.errors import ConfigError
 from lasercal.nav.table1 import Decision, NavDecision
 
-__all__ = ["SweepConfig", "sweep_blocked", "sweep_guard"]
+__all__ = ["STOPPED", "SweepConfig", "sweep_blocked", "sweep_guard"]
+
+STOPPED = "; every turn strikes a point: stop"  # the end of the reason when the guard stops
 
 
 @dataclass(frozen=True)
@@ -156,7 +158,7 @@ def sweep_guard(decision: NavDecision, pts: NDArray[np.float64], held: float = 0
     free = not bool(np.any(ahead))
     return NavDecision(Decision.KEEP_HEADING,
                        decision.reason + ("; a corner would strike a point: straight on" if free
-                                          else "; every turn strikes a point: stop"),
+                                          else STOPPED),
                        d_l_bar=decision.d_l_bar, d_r_bar=decision.d_r_bar, sides=decision.sides,
                        any_cut=decision.any_cut, heading_error=0.0,
                        forward_scale=(1.0 if turning else decision.forward_scale) if free

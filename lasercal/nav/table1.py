@@ -51,6 +51,7 @@ class Decision(StrEnum):
     TURN_RIGHT = "turn_right"
     GO_TO_TARGET = "go_to_target"
     ARRIVED = "arrived"
+    RETRACE = "retrace"  # the policy's, not Table 1's: back along the trail (nav.retrace)
 
 
 class _ObstacleLike(Protocol):
@@ -122,6 +123,9 @@ class NavDecision:
     detour : {"left", "right"} or None
         Side of the goal line of the detour this decision belongs to (None outside one): the
         stage of a run is "avoid left" through the turns and the steering of one detour.
+    arc : (2,) tuple or None
+        For ``retrace``: the arc to drive over the next control period, signed path length
+        (metres, negative backward) and turn (radians).
     """
 
     kind: Decision
@@ -137,6 +141,7 @@ class NavDecision:
     any_cut: bool = False
     heading_error: float = 0.0
     detour: str | None = None
+    arc: tuple[float, float] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-able view (NaN as None)."""

@@ -22,7 +22,8 @@ __all__ = ["plot_path", "plot_sim", "plot_world"]
 # decisions (navigate's decisions.jsonl) and the stages of a simulated run (its event log)
 _STAGE_COLORS = {"turn_left": "tab:blue", "turn_right": "tab:orange", "avoid_left": "tab:blue",
                  "avoid_right": "tab:orange", "pass_gap": "tab:purple",
-                 "go_to_target": "tab:green", "keep_heading": "0.5", "arrived": "k", "dwa": "0.5"}
+                 "go_to_target": "tab:green", "keep_heading": "0.5", "arrived": "k", "dwa": "0.5",
+                 "retrace": "tab:red"}
 
 
 def plot_world(ax: Any, world: World) -> Any:

@@ -53,7 +53,8 @@ __all__ = ["PLANNERS", "PlannerName", "SimConfig", "SimEvent", "SimResult", "def
 
 PlannerName = Literal["table1", "dwa", "dwa-local"]
 #: The planners :class:`SimConfig` accepts (``lasercal evaluate --planner`` lists these), on the
-#: same sensor, memory, robot and time limit: ``table1``, the paper's policy
+#: same sensor, robot and time limit and the same obstacle memory but for its horizon
+#: (:mod:`lasercal.nav.dwa`): ``table1``, the paper's policy
 #: (:func:`lasercal.nav.policy.decide`); ``dwa``, DWA under a global planner with recovery, as
 #: ROS's move_base (:func:`lasercal.nav.dwa.dwa_planner_step`); ``dwa-local``, DWA alone with its
 #: own obstacle memory (:func:`lasercal.nav.reference.dwa_command`).
@@ -91,9 +92,10 @@ class SimConfig:
     policy, control, drive, dwa, target : configs
         Of the policy, the controllers, the robot, ``dwa-local`` and the marker detector.
     dwa_planner : DWAPlannerConfig
-        Of ``dwa``: its local DWA, global planner and recovery. Its memory, robot width,
-        target exclusion and missing-stripe rule are replaced by the policy's (the same map,
-        robot and reading of the stripe as Table 1), its
+        Of ``dwa``: its local DWA, global planner and recovery. Its memory (but for the
+        horizon, ``frames`` and ``travel_m``), robot width, target exclusion and missing-stripe
+        rule are replaced by the policy's (the same map, robot and reading of the stripe as
+        Table 1), its
         DWA's period and ``d_s`` by ``rate_hz`` and the policy's, as for ``dwa-local``, and its
         DWA's ``robot_radius_m`` by ``dwa.robot_radius_m`` (one footprint for both DWAs).
     wheel_slip : float
@@ -330,7 +332,8 @@ class _Planner:
         pc, dp = config.policy, config.dwa_planner
         dwa = replace(dp.dwa, period_s=1.0 / config.rate_hz, d_s=pc.d_s,
                       robot_radius_m=config.dwa.robot_radius_m)
-        self.dwa_config = replace(dp, dwa=dwa, memory=pc.memory,
+        memory = replace(pc.memory, frames=dp.memory.frames, travel_m=dp.memory.travel_m)
+        self.dwa_config = replace(dp, dwa=dwa, memory=memory,
                                   robot_width_m=pc.robot_width_m,
                                   target_exclusion_m=pc.target_exclusion_m, blind=pc.blind,
                                   safe_distance_m=pc.table1.safe_distance_m)
@@ -346,7 +349,8 @@ class _Planner:
         if cfg.planner == "table1":
             dec, self.state = decide(reading.frame_map, reading.target_robot, self.state,
                                      odom_pose=odom, config=cfg.policy)
-            cmd = wheel_command(dec, config=cfg.policy, control=cfg.control)
+            cmd = wheel_command(dec, config=cfg.policy, control=cfg.control, drive=cfg.drive,
+                                period_s=1.0 / cfg.rate_hz)
             stage = dec.kind.value if dec.detour is None else f"avoid_{dec.detour}"
             return cmd, dec.kind.value, stage, dec.reason
         if cfg.planner == "dwa":

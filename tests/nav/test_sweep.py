@@ -87,15 +87,17 @@ BARN = SHARED_DATA / "barn_sample"
 
 
 @pytest.mark.skipif(not BARN.is_dir(), reason="needs ../shared/data/barn_sample")
-def test_in_a_barn_world_the_guard_turns_a_corner_strike_into_a_pass():
+def test_in_a_barn_world_the_guard_keeps_the_corners_off_the_posts():
     # BARN world 275 on the exact scan: Table 1 without the length turns in place beside a
-    # post and strikes it with a corner; with it the robot gets through
+    # post and strikes it with a corner; with it the robot turns the other way, and strikes
+    # nothing in the minute (it does not get through that minute: it retraces its way out of
+    # the pocket and tries again, nav.retrace)
     robot = robot_from_size(*ROBOT_PRESETS["jackal"], start=(-2.25, 3.0, 1.5708))
     world = read_sdf_world(BARN / "world_275.world", robot=robot, goal=(-2.25, 13.0)).world
     cfg = for_robot(SimConfig(sensor="truth", time_limit_s=60), world.robot)
     blind = replace(cfg, policy=replace(cfg.policy, robot_length_m=None))
     hit = simulate(world, config=blind)
     assert hit.outcome == "collision"
-    assert any("a corner would strike" in r or "still the other way" in r
-               for r in simulate(world, config=cfg).reasons)
-    assert simulate(world, config=cfg).outcome == "reached"
+    res = simulate(world, config=cfg)
+    assert any("a corner would strike" in r or "still the other way" in r for r in res.reasons)
+    assert res.outcome != "collision"
