@@ -38,6 +38,12 @@ _PACK = 2**31  # cell indices below this pack into one int64 (_first_per_cell)
 class MemoryConfig:
     """Horizon of the obstacle memory (module docstring).
 
+    ``frames`` (100 s at 30 Hz) and ``travel_m`` are long because a robot that turns, retraces
+    and tries again in one pocket of clutter (:mod:`lasercal.nav.retrace`) spends a minute
+    and many metres of motion beside posts it saw at the start and must still avoid: with 30 s
+    and 4 m it forgot them and struck them in the BARN sample. The price is odometry drift
+    over those metres, and an obstacle that has moved away is remembered as long.
+
     Parameters
     ----------
     frames : int
@@ -45,12 +51,6 @@ class MemoryConfig:
     travel_m : float
         Motion (path length plus half the width times the rotation) after which a remembered
         point is forgotten: odometry drift grows with it.
-
-    ``frames`` (100 s at 30 Hz) and ``travel_m`` are long because a robot that turns, retraces
-    and tries again in one pocket of clutter (:mod:`lasercal.nav.retrace`) spends a minute
-    and many metres of motion beside posts it saw at the start and must still avoid: with 30 s
-    and 4 m it forgot them and struck them in the BARN sample. The price is odometry drift
-    over those metres, and an obstacle that has moved away is remembered as long.
     stride : int
         Keep every ``stride``-th obstacle column of the scan.
     range_m : float
