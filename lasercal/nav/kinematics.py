@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lasercal.errors import ConfigError
 
-__all__ = ["DriveSpec", "body_velocity", "dead_reckon", "integrate_pose"]
+__all__ = ["DriveSpec", "body_velocity", "dead_reckon", "integrate_pose", "wheel_speeds"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,30 @@ def body_velocity(
         wl, wr = wl[()], wr[()]
     b, s = drive.wheel_radius_m, drive.half_axle_m
     return b * (wr + wl) / 2.0, b * (wr - wl) / (2.0 * s)
+
+
+def wheel_speeds(v_m_s: float, omega_rad_s: float, *,
+                 drive: DriveSpec = DriveSpec()) -> tuple[float, float]:
+    """Wheel speeds of a forward speed and turn rate: :func:`body_velocity` inverted.
+
+    Parameters
+    ----------
+    v_m_s, omega_rad_s : float
+        Forward speed (negative: backward), m/s, and turn rate, rad/s.
+    drive : DriveSpec
+
+    Returns
+    -------
+    omega_l, omega_r : float
+        ``((v - omega s) / b, (v + omega s) / b)``, rad/s, not limited.
+
+    Examples
+    --------
+    >>> wheel_speeds(0.25, 0.0)
+    (5.0, 5.0)
+    """
+    b, s = drive.wheel_radius_m, drive.half_axle_m
+    return (v_m_s - omega_rad_s * s) / b, (v_m_s + omega_rad_s * s) / b
 
 
 def integrate_pose(

@@ -60,7 +60,7 @@ from lasercal.nav.memory import (
     update_memory,
 )
 from lasercal.nav.global_planner import cost_grid, lookahead_point, plan_path
-from lasercal.nav.kinematics import DriveSpec
+from lasercal.nav.kinematics import DriveSpec, wheel_speeds
 from lasercal.nav.retrace import (
     RetraceConfig,
     RetraceState,
@@ -496,10 +496,9 @@ def wheel_command(
     if k is Decision.ARRIVED:
         return WheelCommand(0.0, 0.0)
     if decision.arc is not None:
-        drive = DriveSpec() if drive is None else drive
-        v, w = decision.arc[0] / period_s, decision.arc[1] / period_s
-        r, s = drive.wheel_radius_m, drive.half_axle_m
-        return saturate((v - w * s) / r, (v + w * s) / r, control.max_wheel_speed_rad_s)
+        return saturate(*wheel_speeds(decision.arc[0] / period_s, decision.arc[1] / period_s,
+                                      drive=DriveSpec() if drive is None else drive),
+                        control.max_wheel_speed_rad_s)
     if k in (Decision.TURN_LEFT, Decision.TURN_RIGHT):
         side: Literal["left", "right"] = "left" if k is Decision.TURN_LEFT else "right"
         return turn_command(side, config=control, forward_scale=decision.forward_scale)

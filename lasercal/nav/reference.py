@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lasercal.frames import wrap_angle
 from lasercal.nav.control import WheelCommand, saturate
-from lasercal.nav.kinematics import DriveSpec
+from lasercal.nav.kinematics import DriveSpec, wheel_speeds
 from lasercal.sensing.localmap import FrameMap
 
 __all__ = ["DWAConfig", "DWAResult", "arc_command", "dwa_command", "remember_points",
@@ -331,9 +331,7 @@ def arc_command(v_m_s: float, omega_rad_s: float, *, drive: DriveSpec) -> WheelC
     >>> arc_command(0.25, 0.0, drive=DriveSpec())
     WheelCommand(omega_l=5.0, omega_r=5.0)
     """
-    b, s = drive.wheel_radius_m, drive.half_axle_m
-    return saturate((v_m_s - omega_rad_s * s) / b, (v_m_s + omega_rad_s * s) / b,
-                    drive.max_wheel_speed_rad_s)
+    return saturate(*wheel_speeds(v_m_s, omega_rad_s, drive=drive), drive.max_wheel_speed_rad_s)
 
 
 def _command(v: float, w: float, drive: DriveSpec, n_adm: int, clearance: float) -> DWAResult:

@@ -8,7 +8,7 @@ import pytest
 from lasercal.errors import ConfigError
 from lasercal.io.sdf import robot_from_size
 from lasercal.nav.control import ControlConfig
-from lasercal.nav.kinematics import DriveSpec, integrate_pose
+from lasercal.nav.kinematics import DriveSpec, dead_reckon, integrate_pose
 from lasercal.nav.policy import wheel_command
 from lasercal.nav.retrace import (
     RetraceConfig,
@@ -29,13 +29,11 @@ DRIVE = DriveSpec()
 
 def _drive(pose, commands):
     """Poses after each (omega_l, omega_r) held for a frame, and the trail recorded on the way."""
-    state = record_pose(RetraceState(), pose)
-    poses = [pose]
-    for wl, wr in commands:
-        pose = integrate_pose(pose, wl, wr, DT, drive=DRIVE)
-        poses.append(pose)
-        state = record_pose(state, pose)
-    return np.array(poses), state
+    poses = dead_reckon(np.reshape(commands, (-1, 2)), DT, start=pose, drive=DRIVE)
+    state = RetraceState()
+    for p in poses:
+        state = record_pose(state, p)
+    return poses, state
 
 
 def _retrace(state, pose, back_m=100.0, max_frames=5000):
