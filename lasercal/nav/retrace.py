@@ -21,6 +21,9 @@ Back where it came from, the robot would take the same way again: the reactive p
 from the same map. So for ``guide_m`` of travel after a retrace it steers along the shortest path
 to the goal through the remembered map (:mod:`lasercal.nav.global_planner`, cells closer than
 half the width plus ``clearance_m`` to a point are blocked), the wedge's points included.
+As written, :func:`lasercal.nav.policy.decide` starts that guidance only when
+:func:`retrace_step` ends the retrace itself (a spent trail, or two trail poses reached at
+once); a retrace whose ``left_m`` runs out while it begins its last step is over without it.
 """
 
 from __future__ import annotations
