@@ -11,15 +11,16 @@ in between, back off.
 
 The map is Table 1's memory (:func:`lasercal.nav.memory.update_memory`: the same returns of the
 same sensor, the same cells, target exclusion and forgetting by age and by motion, the robot's
-odometry drift) with two differences. Table 1 forgets a return 1.5 m away, beyond where its
-decision looks, and a global planner needs the rest: without it, a dead end the robot has backed
-out of is open floor again 1.5 m later, and the path leads back in. Here returns are kept up to
-``map_range_m``. And Table 1 keeps a return for 100 s and 16 m of motion, for its retrace
-(:mod:`lasercal.nav.retrace`); here for 30 s and 4 m (``memory``), the horizon both planners
-shared before: kept as long as Table 1's, ``dwa`` reached 60 % of the BARN sample on the exact
-scan (20 % collisions) against 70 %. The local DWA sees only returns within its arcs' reach
-(1.05 m by default), which both memories hold alike. Without a known target the goal is
-``heading_goal_m`` ahead along the start heading, as Table 1's pre-determined direction.
+odometry drift) with three differences. A global planner needs what lies behind the robot:
+with a memory of 1.5 m, a dead end the robot has backed out of is open floor again 1.5 m
+later, and the path leads back in. Here returns are kept up to ``map_range_m`` (Table 1's
+map: 4 m). Table 1 keeps a return for 100 s and 16 m of motion, for its retrace
+(:mod:`lasercal.nav.retrace`); here for 30 s and 4 m (``memory``): kept as long as Table 1's,
+``dwa`` reached 60 % of the BARN sample on the exact scan (20 % collisions) against 70 %. And
+here every return of the scan is remembered, as ``dwa`` was measured; Table 1 remembers those
+seen within 2 m (``MemoryConfig.seen_within_m``). The local DWA sees only returns within its
+arcs' reach (1.05 m by default), which both memories hold alike. Without a known target the
+goal is ``heading_goal_m`` ahead along the start heading, as Table 1's pre-determined direction.
 
 Scan columns without a return are read as Table 1 reads them
 (:func:`lasercal.nav.policy.stripe_missing`): when most of the corridor ahead has none, the
@@ -117,7 +118,7 @@ class DWAPlannerConfig:
         ``travel_m`` of this config (module docstring).
     map_range_m : float
         Returns are forgotten beyond this distance from the robot (if more than
-        ``memory.range_m``): the global map's extent (module docstring).
+        ``memory.map_range_m``): the global map's extent (module docstring).
     robot_width_m, target_exclusion_m : float
         As in :class:`lasercal.nav.policy.PolicyConfig`: for the memory's travel and the
         returns of the target post, which are not remembered.
@@ -141,7 +142,8 @@ class DWAPlannerConfig:
     dwa: DWAConfig = field(default_factory=lambda: DWAConfig(horizon_s=1.0))
     grid: GridConfig = field(default_factory=GridConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
-    memory: MemoryConfig = field(default_factory=lambda: MemoryConfig(frames=900, travel_m=4.0))
+    memory: MemoryConfig = field(default_factory=lambda: MemoryConfig(
+        frames=900, travel_m=4.0, seen_within_m=np.inf))
     map_range_m: float = 6.0
     robot_width_m: float = 0.40
     target_exclusion_m: float = 0.3
@@ -277,8 +279,8 @@ def dwa_planner_step(
     memory = update_memory(state.memory, frame_map, target_robot, pose,
                            robot_width_m=config.robot_width_m,
                            target_exclusion_m=config.target_exclusion_m,
-                           config=replace(config.memory, range_m=max(config.memory.range_m,
-                                                                     config.map_range_m)))
+                           config=replace(config.memory, map_range_m=max(
+                               config.memory.map_range_m, config.map_range_m)))
     state = replace(state, memory=memory)
     target = target_in_robot(memory, pose)
     dc = config.dwa

@@ -4,11 +4,13 @@ Table 1 of "Real-Time Obstacle Avoidance by Visually Recognizing Laser Patterns"
 frame, and the camera sees 56 deg: an obstacle the robot has turned away from is gone from the
 frame but not from the floor. So the policy keeps:
 
-- *Obstacle memory*: every obstacle return of the scan, in the odometry frame, one per
-  ``cell_m`` cell (the freshest), forgotten beyond ``range_m``, after ``frames`` frames or after
-  ``travel_m`` of motion (odometry drift grows with the motion, rotation counted at half the
-  width). Returns within the target exclusion radius of the known target are the marker post,
-  not an obstacle, and are not remembered.
+- *Obstacle memory*: every obstacle return of the scan seen within ``seen_within_m``, in the
+  odometry frame, one per ``cell_m`` cell (the freshest), forgotten after ``frames`` frames or
+  after ``travel_m`` of motion (odometry drift grows with the motion, rotation counted at half
+  the width). A return the robot has left ``range_m`` behind is out of the policy's checks
+  (:func:`points_in_robot`) for good, and stays on the map a global planner reads (``xy``)
+  until it is ``map_range_m`` away. Returns within the target exclusion radius of the known
+  target are the marker post, not an obstacle, and are not remembered.
 - *Target memory*: the target's position, used while it is out of view (turned away, or too
   close for the camera to see its foot).
 - *Pre-determined direction*: Table 1's "continue along the current or a pre-determined
@@ -44,6 +46,15 @@ class MemoryConfig:
     and 4 m it forgot them and struck them in the BARN sample. The price is odometry drift
     over those metres, and an obstacle that has moved away is remembered as long.
 
+    ``map_range_m`` is 4 m for the same robot: the global planner that guides it after a
+    retrace must still see the posts of the pocket it left (within 1.5 m only, it planned back
+    into them). Only returns seen within ``seen_within_m`` enter the memory: through the image
+    pipeline, where the sheet meets the floor (2.17 m ahead with the paper's rig), 6-15 % of
+    the obstacle returns seen beyond 2 m lie more than 5 cm from any surface of a BARN world,
+    against 1.6 % at 1.5-2 m and none closer. Kept as far as the map reaches (in an earlier
+    form of it, the policy's checks reading it too), such phantoms boxed the robot in: 4-5 of the
+    BARN sample's 30 runs through the images reached the goal.
+
     Parameters
     ----------
     frames : int
@@ -54,7 +65,13 @@ class MemoryConfig:
     stride : int
         Keep every ``stride``-th obstacle column of the scan.
     range_m : float
-        Remembered points farther than this from the robot are forgotten.
+        Remembered points that get farther than this from the robot are left out of the
+        policy's checks from then on.
+    map_range_m : float
+        Remembered points farther than this from the robot, or than ``range_m`` if that is
+        more, are forgotten.
+    seen_within_m : float
+        Returns seen farther than this from the robot are not remembered (``inf``: all).
     cell_m : float
         One remembered point (the freshest) per square cell of this side (0: every point).
     """
@@ -63,6 +80,8 @@ class MemoryConfig:
     travel_m: float = 16.0
     stride: int = 1
     range_m: float = 1.5
+    map_range_m: float = 4.0
+    seen_within_m: float = 2.0
     cell_m: float = 0.03
 
 
@@ -74,6 +93,8 @@ class MemoryState:
     ----------
     xy : (M, 2) float array
         Remembered obstacle returns, odometry frame, metres (treat as read-only).
+    near : (M,) bool array or None
+        Each has stayed within ``range_m`` of the robot since it was seen (None: all have).
     age : (M,) int array
         Frames since each was seen.
     seen_travel_m : (M,) float array
@@ -91,6 +112,7 @@ class MemoryState:
     """
 
     xy: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    near: NDArray[np.bool_] | None = field(default=None, repr=False)
     age: NDArray[np.int_] = field(default_factory=lambda: np.zeros(0, np.int_), repr=False)
     seen_travel_m: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
     travel_m: float = 0.0
@@ -187,28 +209,33 @@ def _remember_obstacles(
         travel += float(np.hypot(pose[0] - last[0], pose[1] - last[1]) + robot_width_m / 2 * abs(
             wrap_angle(pose[2] - last[2])))
     xy, age, seen = state.xy, state.age + 1, state.seen_travel_m
+    dist = np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1])
+    near = dist < config.range_m
+    if state.near is not None:
+        near &= state.near
     keep = (age < config.frames) & (travel - seen < config.travel_m) & (
-        np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1]) < config.range_m)
+        near | (dist < config.map_range_m))
     if not keep.all():
-        xy, age, seen = xy[keep], age[keep], seen[keep]
+        xy, near, age, seen = xy[keep], near[keep], age[keep], seen[keep]
     view = state.view_rad
     if frame_map is not None and len(frame_map.scan_bearing_rad):
         b = np.asarray(frame_map.scan_bearing_rad, float)
         view = (float(b.min()), float(b.max()))
     if frame_map is not None:
-        new = _scan_obstacles(frame_map, config.stride)
+        new = _scan_obstacles(frame_map, config.stride, config.seen_within_m)
         if goal is not None and len(new):  # the target post is no obstacle
             new = new[np.hypot(new[:, 0] - goal[0], new[:, 1] - goal[1]) > target_exclusion_m]
         if len(new):
             new = robot_to_world_xy(pose, new)
             xy = np.concatenate([new, xy])
+            near = np.concatenate([np.ones(len(new), bool), near])
             age = np.concatenate([np.zeros(len(new), np.int_), age])
             seen = np.concatenate([np.full(len(new), travel), seen])
     if config.cell_m > 0 and len(xy):  # one point per cell, the freshest (first)
         first = _first_per_cell(np.floor(xy / config.cell_m).astype(np.int64))
-        xy, age, seen = xy[first], age[first], seen[first]
-    return {"xy": xy, "age": age, "seen_travel_m": seen, "view_rad": view, "travel_m": travel,
-            "last_pose": (float(pose[0]), float(pose[1]), float(pose[2]))}
+        xy, near, age, seen = xy[first], near[first], age[first], seen[first]
+    return {"xy": xy, "near": near, "age": age, "seen_travel_m": seen, "view_rad": view,
+            "travel_m": travel, "last_pose": (float(pose[0]), float(pose[1]), float(pose[2]))}
 
 
 def remember(state: MemoryState, xy_odom: NDArray[np.float64]) -> MemoryState:
@@ -229,6 +256,8 @@ def remember(state: MemoryState, xy_odom: NDArray[np.float64]) -> MemoryState:
     """
     n = len(xy_odom)
     return replace(state, xy=np.concatenate([np.asarray(xy_odom, np.float64), state.xy]),
+                   near=None if state.near is None else np.concatenate([np.ones(n, bool),
+                                                                        state.near]),
                    age=np.concatenate([np.zeros(n, np.int_), state.age]),
                    seen_travel_m=np.concatenate([np.full(n, state.travel_m),
                                                  state.seen_travel_m]))
@@ -255,11 +284,15 @@ def _first_per_cell(cell: NDArray[np.int64]) -> NDArray[np.intp]:
     return first
 
 
-def _scan_obstacles(frame_map: FrameMap, stride: int) -> NDArray[np.float64]:
-    """Every ``stride``-th obstacle return of the scan, robot frame (N, 2), metres."""
+def _scan_obstacles(frame_map: FrameMap, stride: int, within_m: float = np.inf
+                    ) -> NDArray[np.float64]:
+    """Every ``stride``-th obstacle return of the scan within ``within_m``, robot frame (N, 2)."""
+    r = np.asarray(frame_map.scan_range_m, float)
     obst = np.asarray(frame_map.scan_hit, bool) & ~np.asarray(frame_map.scan_floor, bool)
+    if within_m < np.inf:
+        obst &= r < within_m
     idx = np.flatnonzero(obst)[::max(1, stride)]
-    r = np.asarray(frame_map.scan_range_m, float)[idx]
+    r = r[idx]
     b = np.asarray(frame_map.scan_bearing_rad, float)[idx]
     out = np.empty((len(idx), 2))
     out[:, 0] = r * np.cos(b)
@@ -290,6 +323,8 @@ def points_in_robot(
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Remembered obstacle returns in the robot frame (this frame's included) and which are unseen.
 
+    The returns that have stayed within ``range_m`` (``state.near``): the policy's checks.
+
     Parameters
     ----------
     state : MemoryState
@@ -304,7 +339,8 @@ def points_in_robot(
     unseen : (M,) bool array
         True for points outside this frame's field of view (remembered, not seen now).
     """
-    pts = world_to_robot_xy(odom_pose, state.xy)
+    xy = state.xy if state.near is None or state.near.all() else state.xy[state.near]
+    pts = world_to_robot_xy(odom_pose, xy)
     lo, hi = state.view_rad
     bearing = np.arctan2(pts[:, 1], pts[:, 0])
     return pts, (bearing < lo) | (bearing > hi)

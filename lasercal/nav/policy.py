@@ -246,7 +246,7 @@ def decide(
                            target_exclusion_m=config.target_exclusion_m, config=config.memory)
     state = replace(state, memory=memory)
     goal = target_in_robot(memory, pose)
-    if state.retrace.left_m > 0:
+    if state.retrace.retracing:
         back, trail = retrace_step(state.retrace, pose)
         if back is not None:
             return back, replace(state, retrace=trail)

@@ -20,10 +20,11 @@ wedged is remembered as an obstacle, the front edge of its body (:func:`wedge_po
 Back where it came from, the robot would take the same way again: the reactive policy decides
 from the same map. So for ``guide_m`` of travel after a retrace it steers along the shortest path
 to the goal through the remembered map (:mod:`lasercal.nav.global_planner`, cells closer than
-half the width plus ``clearance_m`` to a point are blocked), the wedge's points included.
-As written, :func:`lasercal.nav.policy.decide` starts that guidance only when
-:func:`retrace_step` ends the retrace itself (a spent trail, or two trail poses reached at
-once); a retrace whose ``left_m`` runs out while it begins its last step is over without it.
+half the width plus ``clearance_m`` to a point are blocked), the wedge's points included, and
+the points it has left behind (up to ``MemoryConfig.map_range_m``): from the reactive policy's
+1.5 m alone, the path led back into the pocket.
+The guidance starts on the frame :func:`retrace_step` says the retrace is over: once its last
+step is driven, or when the trail is spent.
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ class RetraceConfig:
     back_m: float = 0.6
     trail_poses: int = 1000
     mark_step_m: float = 0.05
-    guide_m: float = 1.5
+    guide_m: float = 3.0
     clearance_m: float = 0.03
     lookahead_m: float = 0.5
 
@@ -107,8 +108,10 @@ class RetraceState:
         Odometry position where the first of them began.
     stalled : int
         Frames in a row stopped by the sweep guard.
+    retracing : bool
+        A retrace is in progress (its last step may be under way with ``left_m`` spent).
     left_m : float
-        Path length still to retrace (0: not retracing).
+        Path length still to retrace, counted as each step of the trail is begun.
     guided_m : float
         Travel still to steer along the planned path (0: not guided).
     """
@@ -117,6 +120,7 @@ class RetraceState:
     flips: int = 0
     anchor: tuple[float, float] | None = None
     stalled: int = 0
+    retracing: bool = False
     left_m: float = 0.0
     guided_m: float = 0.0
 
@@ -176,7 +180,7 @@ def watch_rocking(state: RetraceState, odom_pose: NDArray[np.float64], *, starte
     state : RetraceState
     wedged : bool
         The robot is wedged (``flips`` turns or ``stall_frames`` stops): ``state`` now
-        retraces ``back_m``.
+        retraces (``retracing``) ``back_m``.
     """
     xy = (float(odom_pose[0]), float(odom_pose[1]))
     anchor, flips = state.anchor, state.flips
@@ -186,7 +190,8 @@ def watch_rocking(state: RetraceState, odom_pose: NDArray[np.float64], *, starte
         anchor, flips = (xy if anchor is None else anchor), flips + 1
     stalled = state.stalled + 1 if stopped else 0
     if flips >= config.flips or stalled >= config.stall_frames:
-        return replace(state, anchor=None, flips=0, stalled=0, left_m=config.back_m), True
+        return replace(state, anchor=None, flips=0, stalled=0, retracing=True,
+                       left_m=config.back_m), True
     if (anchor, flips, stalled) == (state.anchor, state.flips, state.stalled):
         return state, False
     return replace(state, anchor=anchor, flips=flips, stalled=stalled), False
@@ -199,7 +204,7 @@ def retrace_step(state: RetraceState, odom_pose: NDArray[np.float64]
     Parameters
     ----------
     state : RetraceState
-        Retracing (``left_m > 0``).
+        Retracing (``retracing``).
     odom_pose : (3,) float array
 
     Returns
@@ -209,23 +214,24 @@ def retrace_step(state: RetraceState, odom_pose: NDArray[np.float64]
         speed limit may make it a part of that arc).
     state : RetraceState
         The trail without the poses reached; ``left_m`` less the length of each step of the
-        trail as it is begun. Over (``left_m`` 0) on the first trail pose reached once
-        ``back_m`` is driven, or when the trail is spent.
+        trail as it is begun. Over (``retracing`` False, ``left_m`` 0) on the first trail
+        pose reached once ``back_m`` is driven, or when the trail is spent.
     """
+    over = replace(state, retracing=False, left_m=0.0)
     trail = state.trail
     if not trail:
-        return None, replace(state, left_m=0.0)
+        return None, over
     last = trail[-1]
     here = (float(odom_pose[0]), float(odom_pose[1]),
             last[2] + wrap_angle(float(odom_pose[2]) - last[2]))
     left = state.left_m
     while len(trail) > 1 and _at(here, trail[-1]):
         if left <= 0:
-            return None, replace(state, trail=trail, left_m=0.0)
+            return None, replace(over, trail=trail)
         left -= float(np.hypot(trail[-1][0] - trail[-2][0], trail[-1][1] - trail[-2][1]))
         trail = trail[:-1]
     if len(trail) == 1 and _at(here, trail[0]):
-        return None, replace(state, trail=trail, left_m=0.0)
+        return None, replace(over, trail=trail)
     dist, turn = arc_to(here, trail[-1])
     decision = NavDecision(Decision.RETRACE, f"wedged: retracing the trail ({left:.2f} m to go)",
                            forward_scale=0.0, arc=(dist, turn))

@@ -332,7 +332,8 @@ class _Planner:
         pc, dp = config.policy, config.dwa_planner
         dwa = replace(dp.dwa, period_s=1.0 / config.rate_hz, d_s=pc.d_s,
                       robot_radius_m=config.dwa.robot_radius_m)
-        memory = replace(pc.memory, frames=dp.memory.frames, travel_m=dp.memory.travel_m)
+        memory = replace(pc.memory, frames=dp.memory.frames, travel_m=dp.memory.travel_m,
+                         seen_within_m=dp.memory.seen_within_m)
         self.dwa_config = replace(dp, dwa=dwa, memory=memory,
                                   robot_width_m=pc.robot_width_m,
                                   target_exclusion_m=pc.target_exclusion_m, blind=pc.blind,

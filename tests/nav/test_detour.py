@@ -169,8 +169,8 @@ def test_clearing_hold_then_fresh_choice_for_the_next_obstacle():
                    config=cfg)
     assert st.detour.side == "left"
     # the front is clear and nothing is remembered in the way: the detour ends, heading kept
-    st = replace(st, memory=replace(st.memory, xy=np.zeros((0, 2)), age=np.zeros(0, np.int_),
-                                    seen_travel_m=np.zeros(0)))
+    st = replace(st, memory=replace(st.memory, xy=np.zeros((0, 2)), near=None,
+                                    age=np.zeros(0, np.int_), seen_travel_m=np.zeros(0)))
     d, st = decide(fmap(), (3.0, -1.0), st, odom_pose=ORIGIN, config=cfg)
     assert d.kind is Decision.KEEP_HEADING and "clearing" in d.reason and st.detour.side is None
     d, st = decide(fmap(), None, st, odom_pose=(0.35, 0.0, 0.0), config=cfg)

@@ -10,6 +10,7 @@ from lasercal.nav.dwa import (
     RecoveryConfig,
     dwa_planner_step,
 )
+from lasercal.nav.memory import MemoryConfig
 from lasercal.nav.policy import PolicyConfig, PolicyState, decide
 from tests.nav._helpers import ORIGIN, fmap, ob, remembered, wall_memory
 
@@ -78,18 +79,18 @@ def test_the_back_off_ends_after_its_distance_or_at_a_return_behind():
 
 def test_the_map_is_table1s_memory_kept_farther():
     # the same frames and poses through Table 1 and through the DWA planner: within Table 1's
-    # range the two remember the same returns; beyond it only the DWA planner does
-    policy = PolicyConfig()
+    # map range the two remember the same returns; beyond it only the DWA planner does
+    policy = PolicyConfig(memory=MemoryConfig(map_range_m=2.0))   # within the DWA's 4 m travel
     frames = [fmap(ob(0.3, -0.3, 0.8), n=128), fmap(), fmap(ob(0.5, 0.1, 0.7), n=128)]
-    poses = [(0.0, 0.0, 0.0), (1.2, 0.0, 0.0), (2.5, 0.0, 0.0)]
+    poses = [(0.0, 0.0, 0.0), (1.8, 0.0, 0.0), (3.5, 0.0, 0.0)]
     p_state, d_state = PolicyState(), DWAPlannerState()
     for fm, pose in zip(frames, poses, strict=True):
         _, p_state = decide(fm, None, p_state, odom_pose=pose, config=policy)
         _, d_state = dwa_planner_step(fm, None, d_state, odom_pose=pose, config=CFG)
     xy = d_state.memory.xy
-    near = np.hypot(xy[:, 0] - 2.5, xy[:, 1]) < policy.memory.range_m
+    near = np.hypot(xy[:, 0] - 3.5, xy[:, 1]) < policy.memory.map_range_m
     assert len(p_state.memory.xy) > 5 and np.array_equal(xy[near], p_state.memory.xy)
-    # the first obstacle, 1.7 m behind: forgotten by Table 1, on the DWA planner's map
+    # the first obstacle, 2.7 m behind: forgotten by Table 1, on the DWA planner's map
     assert np.sum(~near) > 5 and np.allclose(xy[~near, 0], 0.8, atol=0.03)
 
 

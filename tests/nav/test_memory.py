@@ -47,7 +47,26 @@ def test_memory_forgets_by_frames_and_range():
     # 1 m on, the points 0.7 m ahead of the start are 0.3 m behind: within 0.5 m, beyond 0.25 m
     st = update(MemoryState(), fm, ORIGIN)
     assert len(update(st, None, (1.0, 0.0, 0.0), config=MemoryConfig(range_m=0.5)).xy) == len(st.xy)
-    assert len(update(st, None, (1.0, 0.0, 0.0), config=MemoryConfig(range_m=0.25)).xy) == 0
+    assert len(update(st, None, (1.0, 0.0, 0.0), config=MemoryConfig(
+        range_m=0.25, map_range_m=0.25)).xy) == 0
+
+
+def test_a_point_left_behind_leaves_the_checks_and_stays_on_the_map():
+    cfg = MemoryConfig(range_m=0.5, map_range_m=1.5)
+    st = update(MemoryState(), fmap(ob(0.3, -0.3, 0.7)), ORIGIN, config=cfg)
+    n = len(st.xy)
+    assert n > 0 and len(points_in_robot(st, ORIGIN)[0]) == n
+    st = update(st, None, (1.3, 0.0, 0.0), config=cfg)       # 0.6-0.7 m behind
+    assert len(st.xy) == n and len(points_in_robot(st, (1.3, 0.0, 0.0))[0]) == 0
+    st = update(st, None, (0.7, 0.0, 0.0), config=cfg)       # back beside them: still out
+    assert len(st.xy) == n and len(points_in_robot(st, (0.7, 0.0, 0.0))[0]) == 0
+    assert len(update(st, None, (2.4, 0.0, 0.0), config=cfg).xy) == 0     # 1.7 m: forgotten
+
+
+def test_only_returns_seen_within_reach_are_remembered():
+    fm = fmap(ob(0.3, -0.3, 0.7))
+    assert len(update(MemoryState(), fm, ORIGIN, config=MemoryConfig(seen_within_m=0.8)).xy) > 0
+    assert len(update(MemoryState(), fm, ORIGIN, config=MemoryConfig(seen_within_m=0.6)).xy) == 0
 
 
 def test_returns_at_the_target_are_not_remembered():

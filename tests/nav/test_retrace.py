@@ -9,7 +9,7 @@ from lasercal.errors import ConfigError
 from lasercal.io.sdf import robot_from_size
 from lasercal.nav.control import ControlConfig
 from lasercal.nav.kinematics import DriveSpec, dead_reckon, integrate_pose
-from lasercal.nav.policy import wheel_command
+from lasercal.nav.policy import PolicyConfig, PolicyState, decide, wheel_command
 from lasercal.nav.retrace import (
     RetraceConfig,
     RetraceState,
@@ -38,7 +38,7 @@ def _drive(pose, commands):
 
 def _retrace(state, pose, back_m=100.0, max_frames=5000):
     """Run the retrace to its end through wheel_command and the kinematics."""
-    state = RetraceState(trail=state.trail, left_m=back_m)
+    state = RetraceState(trail=state.trail, retracing=True, left_m=back_m)
     poses = [pose]
     for _ in range(max_frames):
         decision, state = retrace_step(state, pose)
@@ -103,7 +103,7 @@ def test_the_retrace_drives_back_exactly_along_the_trail():
     start = np.array([0.5, -1.0, 0.7])
     ahead, state = _drive(start, commands)
     back, end = _retrace(state, ahead[-1])
-    assert np.abs(back[-1] - start).max() < 1e-9 and end.left_m == 0.0
+    assert np.abs(back[-1] - start).max() < 1e-9 and not end.retracing and end.left_m == 0.0
     # every pose of the way back lies on the way there: a point of the arc of a recorded step
     there = ahead[:, :2]
     gaps = np.hypot(*(back[:, None, :2] - there[None]).transpose(2, 0, 1)).min(axis=1)
@@ -117,6 +117,23 @@ def test_the_retrace_stops_after_back_m():
     assert 0.25 <= travelled < 0.25 + 0.011                       # ends on a trail pose
 
 
+def test_a_retrace_driven_to_its_end_hands_over_to_the_planned_path():
+    # the last step begins with back_m spent; the frame after it is driven, guidance starts
+    poses, trail = _drive(np.zeros(3), [(6.0, 6.0)] * 60)
+    cfg = PolicyConfig(robot_length_m=0.5)
+    state = PolicyState(retrace=replace(trail, retracing=True, left_m=0.25))
+    pose, kinds = poses[-1], []
+    for _ in range(100):
+        decision, state = decide(None, None, state, odom_pose=pose, config=cfg)
+        kinds.append(decision.kind)
+        if decision.kind is not Decision.RETRACE:
+            break
+        cmd = wheel_command(decision, drive=DRIVE, period_s=DT)
+        pose = integrate_pose(pose, cmd.omega_l, cmd.omega_r, DT, drive=DRIVE)
+    assert kinds.count(Decision.RETRACE) == 25 and kinds[-1] is not Decision.RETRACE
+    assert not state.retrace.retracing and state.retrace.guided_m == cfg.retrace.guide_m
+
+
 def test_rocking_in_place_or_stalling_wedges_the_robot():
     cfg = RetraceConfig(flips=3, still_m=0.05, stall_frames=4)
     state, pose = RetraceState(), np.zeros(3)
@@ -126,7 +143,7 @@ def test_rocking_in_place_or_stalling_wedges_the_robot():
         state, wedged = watch_rocking(state, pose + [0.01 * k, 0, 0], started=True,
                                       stopped=False, config=cfg)
         state, _ = watch_rocking(state, pose, started=False, stopped=False, config=cfg)
-    assert wedged and state.left_m == cfg.back_m and state.flips == 0
+    assert wedged and state.retracing and state.left_m == cfg.back_m and state.flips == 0
     # moving on between the turns is no rocking
     state = RetraceState()
     for k in range(6):
@@ -154,7 +171,7 @@ def test_refusals():
     with pytest.raises(ConfigError, match="back_m"):
         RetraceConfig(back_m=0.0)
     # with no trail there is nothing to retrace
-    assert retrace_step(RetraceState(left_m=1.0), np.zeros(3))[0] is None
+    assert retrace_step(RetraceState(retracing=True, left_m=1.0), np.zeros(3))[0] is None
 
 
 def _pocket(width=0.8, depth=0.8, x0=0.9):
