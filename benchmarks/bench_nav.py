@@ -16,9 +16,9 @@ replaces the random worlds' images by the exact laser ray cast, which feeds the 
 to the same planners, in a few minutes.
 
 All planners keep obstacle returns in the odometry frame: ``dwa`` in Table 1's memory (kept
-up to 6 m instead of 1.5 m, for its global map, and for 30 s and 4 m of motion instead of Table
-1's 100 s and 16 m, ``lasercal.nav.dwa``), ``dwa-local`` in its own over the same 30 s and
-1.5 m; ``--planners
+up to 6 m instead of 4 m, for its global map, every return instead of those seen within 2 m,
+and for 30 s and 4 m of motion instead of Table 1's 100 s and 16 m, ``lasercal.nav.dwa``),
+``dwa-local`` in its own over the same 30 s and 1.5 m; ``--planners
 table1,dwa,dwa-local,dwa-short`` adds DWA alone with a shorter memory (90 frames = 3 s, 1.2 m,
 every 4th column). Failed runs are listed under each table with what they hit.
 

@@ -52,7 +52,7 @@ class MemoryConfig:
     pipeline, where the sheet meets the floor (2.17 m ahead with the paper's rig), 6-15 % of
     the obstacle returns seen beyond 2 m lie more than 5 cm from any surface of a BARN world,
     against 1.6 % at 1.5-2 m and none closer. Kept as far as the map reaches (in an earlier
-    form of it, the policy's checks reading it too), such phantoms boxed the robot in: 4-5 of the
+    form of it, the policy's checks reading it too), such phantoms boxed the robot in: 4 of the
     BARN sample's 30 runs through the images reached the goal.
 
     Parameters
