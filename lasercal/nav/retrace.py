@@ -21,10 +21,10 @@ Back where it came from, the robot would take the same way again: the reactive p
 from the same map. So for ``guide_m`` of travel after a retrace it steers along the shortest path
 to the goal through the remembered map (:mod:`lasercal.nav.global_planner`, cells closer than
 half the width plus ``clearance_m`` to a point are blocked), the wedge's points included, and
-the points it has left behind (up to ``MemoryConfig.map_range_m``): from the reactive policy's
-1.5 m alone, the path led back into the pocket.
-The guidance starts on the frame :func:`retrace_step` says the retrace is over: once its last
-step is driven, or when the trail is spent.
+the posts the robot has left behind (up to ``MemoryConfig.map_range_m``): from the reactive
+policy's 1.5 m alone, the path led back into the pocket. The guidance starts on the frame
+:func:`retrace_step` says the retrace is over: once its last step is driven, or when the trail
+is spent.
 """
 
 from __future__ import annotations
