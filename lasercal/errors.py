@@ -6,6 +6,8 @@ line on stderr and a non-zero exit. Errors about bad arguments also derive from 
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "DegenerateGeometryError",
     "InputImageError",
@@ -15,6 +17,7 @@ __all__ = [
     "PoseFileError",
     "RigFileError",
     "WorldFileError",
+    "require_positive",
 ]
 
 
@@ -24,6 +27,28 @@ class LasercalError(Exception):
 
 class ConfigError(LasercalError, ValueError):
     """An argument or configuration value is out of range, of the wrong shape or unknown."""
+
+
+def require_positive(config: Any, *names: str) -> None:
+    """Raise :class:`ConfigError` naming the first of ``config``'s fields ``names`` not > 0.
+
+    For a config dataclass's ``__post_init__``; NaN is not > 0.
+
+    Parameters
+    ----------
+    config : object
+        Its class name leads the message (``SweepConfig.step_rad: expected > 0, got 0.0``).
+    *names : str
+        Field names.
+
+    Raises
+    ------
+    ConfigError
+    """
+    for name in names:
+        if not getattr(config, name) > 0:
+            raise ConfigError(f"{type(config).__name__}.{name}: expected > 0, got "
+                              f"{getattr(config, name)}")
 
 
 class RigFileError(LasercalError, ValueError):

@@ -36,7 +36,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lasercal.errors import ConfigError
+from lasercal.errors import ConfigError, require_positive
 from lasercal.frames import world_to_robot_xy
 from lasercal.nav.control import WheelCommand
 from lasercal.nav.global_planner import (
@@ -47,7 +47,13 @@ from lasercal.nav.global_planner import (
     plan_path,
 )
 from lasercal.nav.kinematics import DriveSpec
-from lasercal.nav.memory import MemoryConfig, MemoryState, target_in_robot, update_memory
+from lasercal.nav.memory import (
+    MemoryConfig,
+    MemoryState,
+    goal_odom,
+    target_in_robot,
+    update_memory,
+)
 from lasercal.nav.policy import BlindConfig, stripe_missing
 from lasercal.nav.reference import DWAConfig, DWAResult, arc_command, dwa_command
 from lasercal.sensing.localmap import FrameMap
@@ -90,10 +96,7 @@ class RecoveryConfig:
     progress_m: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("turn_rad_s", "turn_rad", "back_speed_m_s", "stall_s", "stall_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"RecoveryConfig.{name}: expected > 0, got "
-                                  f"{getattr(self, name)}")
+        require_positive(self, "turn_rad_s", "turn_rad", "back_speed_m_s", "stall_s", "stall_m")
 
 
 @dataclass(frozen=True)
@@ -158,10 +161,8 @@ class DWAPlannerConfig:
         if self.replan_frames < 1:
             raise ConfigError(f"DWAPlannerConfig.replan_frames: expected >= 1, got "
                               f"{self.replan_frames}")
-        for name in ("lookahead_m", "check_m", "heading_goal_m", "robot_width_m", "map_range_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"DWAPlannerConfig.{name}: expected > 0, got "
-                                  f"{getattr(self, name)}")
+        require_positive(self, "lookahead_m", "check_m", "heading_goal_m", "robot_width_m",
+                         "map_range_m")
 
 
 @dataclass(frozen=True)
@@ -295,20 +296,10 @@ def dwa_planner_step(
     return _track_or_rotate(frame_map, state, pose, target, drive, config)
 
 
-def _goal_odom(memory: MemoryState, pose: NDArray[np.float64],
-               config: DWAPlannerConfig) -> tuple[float, float]:
-    """The target, else a point ``heading_goal_m`` ahead along the start heading."""
-    if memory.target_odom is not None:
-        return memory.target_odom
-    h = pose[2] if memory.heading_odom is None else memory.heading_odom
-    return (float(pose[0] + config.heading_goal_m * np.cos(h)),
-            float(pose[1] + config.heading_goal_m * np.sin(h)))
-
-
 def _replanned(state: DWAPlannerState, pose: NDArray[np.float64],
                config: DWAPlannerConfig) -> DWAPlannerState:
     """The state with a fresh path when one is due, the path is blocked or the goal moved."""
-    goal = _goal_odom(state.memory, pose, config)
+    goal = goal_odom(state.memory, pose, config.heading_goal_m)
     radius = config.dwa.robot_radius_m + config.dwa.margin_m   # where the DWA's arcs stop
     due = (state.path is None or state.goal_odom is None
            or state.frames_since_plan + 1 >= config.replan_frames

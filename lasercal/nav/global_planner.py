@@ -24,7 +24,7 @@ from scipy.ndimage import distance_transform_edt
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from lasercal.errors import ConfigError
+from lasercal.errors import ConfigError, require_positive
 
 __all__ = ["CostGrid", "GlobalPath", "GridConfig", "cost_grid", "lookahead_point",
            "path_blocked", "plan_path"]
@@ -59,9 +59,7 @@ class GridConfig:
     decay_m: float = 0.15
 
     def __post_init__(self) -> None:
-        for name in ("cell_m", "decay_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"GridConfig.{name}: expected > 0, got {getattr(self, name)}")
+        require_positive(self, "cell_m", "decay_m")
         for name in ("padding_m", "inflation_m", "cost_scale"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"GridConfig.{name}: expected >= 0, got {getattr(self, name)}")

@@ -30,7 +30,8 @@ from lasercal.errors import ConfigError
 from lasercal.frames import robot_to_world_xy, world_to_robot_xy, wrap_angle
 from lasercal.sensing.localmap import FrameMap
 
-__all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "points_in_robot", "remember",
+__all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "goal_odom", "points_in_robot",
+           "remember",
            "target_in_robot", "update_memory"]
 
 _PACK = 2**31  # cell indices below this pack into one int64 (_first_per_cell)
@@ -344,6 +345,30 @@ def points_in_robot(
     lo, hi = state.view_rad
     bearing = np.arctan2(pts[:, 1], pts[:, 0])
     return pts, (bearing < lo) | (bearing > hi)
+
+
+def goal_odom(state: MemoryState, odom_pose: ArrayLike, ahead_m: float) -> tuple[float, float]:
+    """A goal for a planner, odometry frame: the target, else a point along the start heading.
+
+    Parameters
+    ----------
+    state : MemoryState
+    odom_pose : (3,) float array
+        This frame's odometry pose ``(x, y, theta)``.
+    ahead_m : float
+        Without a known target, the goal lies this far from the robot along the pre-determined
+        direction (the robot's heading before the first frame).
+
+    Returns
+    -------
+    (2,) tuple
+        Metres.
+    """
+    if state.target_odom is not None:
+        return state.target_odom
+    pose = np.asarray(odom_pose, dtype=np.float64).ravel()
+    h = pose[2] if state.heading_odom is None else state.heading_odom
+    return float(pose[0] + ahead_m * np.cos(h)), float(pose[1] + ahead_m * np.sin(h))
 
 
 def goal_bearing(state: MemoryState, goal: tuple[float, float] | None,

@@ -32,8 +32,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lasercal.errors import ConfigError
-from lasercal.frames import robot_to_world_xy, world_to_robot_xy, wrap_angle
+from lasercal.errors import ConfigError, require_positive
+from lasercal.frames import world_to_robot_xy, wrap_angle
 from lasercal.nav.control import (
     ControlConfig,
     WheelCommand,
@@ -54,6 +54,7 @@ from lasercal.nav.memory import (
     MemoryConfig,
     MemoryState,
     goal_bearing,
+    goal_odom,
     points_in_robot,
     remember,
     target_in_robot,
@@ -156,9 +157,7 @@ class PolicyConfig:
     retrace: RetraceConfig = field(default_factory=RetraceConfig)
 
     def __post_init__(self) -> None:
-        for name in ("robot_width_m", "cruise_wheel_speed_rad_s"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"PolicyConfig.{name}: expected > 0, got {getattr(self, name)}")
+        require_positive(self, "robot_width_m", "cruise_wheel_speed_rad_s")
         if self.d_s < 0:
             raise ConfigError(f"PolicyConfig.d_s: expected >= 0, got {self.d_s}")
         if self.robot_length_m is not None and not self.robot_length_m > 0:
@@ -266,7 +265,7 @@ def decide(
     obstacles = _not_target(frame_map.obstacles, goal, config)
     raw = table1_decision(obstacles, robot_width_m=config.robot_width_m, config=config.table1)
     pts, unseen = points_in_robot(memory, pose)
-    planned = _planned_way(memory, goal, pose, config) if state.retrace.guided_m > 0 else None
+    planned = _planned_way(memory, pose, config) if state.retrace.guided_m > 0 else None
     decision, detour_state = _avoid(raw, state.detour, goal, pose, pts, memory, config, planned)
     decision = side_guard(decision, pts[unseen], robot_width_m=config.robot_width_m,
                           config=config.detour)
@@ -330,19 +329,15 @@ def _avoid(raw: NavDecision, state: DetourState, goal: tuple[float, float] | Non
                   config=cfg)
 
 
-def _planned_way(memory: MemoryState, goal: tuple[float, float] | None,
-                 pose: NDArray[np.float64], config: PolicyConfig) -> tuple[float, float]:
+def _planned_way(memory: MemoryState, pose: NDArray[np.float64], config: PolicyConfig
+                 ) -> tuple[float, float]:
     """Bearing and distance (robot frame) of the shortest path's point ``lookahead_m`` ahead.
 
     The path runs through the remembered map to the target, or without one 5 m along the
     pre-determined direction (:mod:`lasercal.nav.retrace`).
     """
     rc = config.retrace
-    if goal is not None:
-        goal_xy = robot_to_world_xy(pose, [goal])[0]
-    else:
-        heading = memory.heading_odom or 0.0
-        goal_xy = pose[:2] + 5.0 * np.array([np.cos(heading), np.sin(heading)])
+    goal_xy = goal_odom(memory, pose, 5.0)
     grid = cost_grid(memory.xy, pose[:2], goal_xy,
                      robot_radius_m=config.robot_width_m / 2 + rc.clearance_m)
     path = plan_path(grid, pose[:2], goal_xy)

@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import ConfigError
+from lasercal.errors import ConfigError, require_positive
 from lasercal.frames import wrap_angle
 from lasercal.nav.table1 import Decision, NavDecision
 
@@ -88,10 +88,7 @@ class RetraceConfig:
             raise ConfigError("RetraceConfig: flips and stall_frames must be >= 1 and "
                               f"trail_poses >= 2, got {self.flips}, {self.stall_frames}, "
                               f"{self.trail_poses}")
-        for name in ("still_m", "back_m", "mark_step_m", "lookahead_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"RetraceConfig.{name}: expected > 0, "
-                                  f"got {getattr(self, name)}")
+        require_positive(self, "still_m", "back_m", "mark_step_m", "lookahead_m")
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from lasercal.errors import ConfigError
+from lasercal.errors import ConfigError, require_positive
 from lasercal.nav.table1 import Decision, NavDecision
 
 __all__ = ["STOPPED", "SweepConfig", "sweep_blocked", "sweep_guard"]
@@ -51,9 +51,7 @@ class SweepConfig:
     ahead_m: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in ("rotation_rad", "step_rad", "ahead_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"SweepConfig.{name}: expected > 0, got {getattr(self, name)}")
+        require_positive(self, "rotation_rad", "step_rad", "ahead_m")
         if not self.margin_m >= 0:
             raise ConfigError(f"SweepConfig.margin_m: expected >= 0, got {self.margin_m}")
 

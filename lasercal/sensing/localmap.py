@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lasercal.errors import ConfigError
+from lasercal.errors import ConfigError, require_positive
 from lasercal.rig import Rig
 from lasercal.sensing.triangulate import Triangulated, require_laser
 
@@ -70,9 +70,7 @@ class LocalMapConfig:
     edge_px: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("floor_tol_m", "max_range_m", "jump_abs_m", "max_gap_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"LocalMapConfig.{name}: expected > 0, got {getattr(self, name)}")
+        require_positive(self, "floor_tol_m", "max_range_m", "jump_abs_m", "max_gap_m")
         if self.jump_rel < 0 or self.jump_sigmas < 0 or self.min_points < 1 or self.edge_px < 0:
             raise ConfigError(
                 "LocalMapConfig: want jump_rel, jump_sigmas, edge_px >= 0 and min_points >= 1")

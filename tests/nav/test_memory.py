@@ -6,6 +6,7 @@ from lasercal.nav.memory import (
     MemoryConfig,
     MemoryState,
     goal_bearing,
+    goal_odom,
     points_in_robot,
     target_in_robot,
     update_memory,
@@ -67,6 +68,13 @@ def test_only_returns_seen_within_reach_are_remembered():
     fm = fmap(ob(0.3, -0.3, 0.7))
     assert len(update(MemoryState(), fm, ORIGIN, config=MemoryConfig(seen_within_m=0.8)).xy) > 0
     assert len(update(MemoryState(), fm, ORIGIN, config=MemoryConfig(seen_within_m=0.6)).xy) == 0
+
+
+def test_a_planners_goal_is_the_target_else_ahead_along_the_start_heading():
+    st = update(MemoryState(), fmap(), (1.0, 0.0, np.pi / 2))
+    assert goal_odom(st, (2.0, 1.0, 0.0), 3.0) == pytest.approx((2.0, 4.0))   # start heading
+    st = update(st, fmap(), (1.0, 0.0, np.pi / 2), target=(2.0, 0.0))
+    assert goal_odom(st, (2.0, 1.0, 0.0), 3.0) == pytest.approx((1.0, 2.0))   # the target
 
 
 def test_returns_at_the_target_are_not_remembered():
