@@ -53,7 +53,7 @@ __all__ = ["PLANNERS", "PlannerName", "SimConfig", "SimEvent", "SimResult", "def
 
 PlannerName = Literal["table1", "dwa", "dwa-local"]
 #: The planners :class:`SimConfig` accepts (``lasercal evaluate --planner`` lists these), on the
-#: same sensor, robot and time limit and the same obstacle memory but for its horizon
+#: same sensor, robot and time limit and the same obstacle memory but for its horizon and reach
 #: (:mod:`lasercal.nav.dwa`): ``table1``, the paper's policy
 #: (:func:`lasercal.nav.policy.decide`); ``dwa``, DWA under a global planner with recovery, as
 #: ROS's move_base (:func:`lasercal.nav.dwa.dwa_planner_step`); ``dwa-local``, DWA alone with its
@@ -92,12 +92,12 @@ class SimConfig:
     policy, control, drive, dwa, target : configs
         Of the policy, the controllers, the robot, ``dwa-local`` and the marker detector.
     dwa_planner : DWAPlannerConfig
-        Of ``dwa``: its local DWA, global planner and recovery. Its memory (but for the
-        horizon, ``frames`` and ``travel_m``), robot width, target exclusion and missing-stripe
-        rule are replaced by the policy's (the same map, robot and reading of the stripe as
-        Table 1), its
-        DWA's period and ``d_s`` by ``rate_hz`` and the policy's, as for ``dwa-local``, and its
-        DWA's ``robot_radius_m`` by ``dwa.robot_radius_m`` (one footprint for both DWAs).
+        Of ``dwa``: its local DWA, global planner and recovery. Its memory (but for
+        ``frames``, ``travel_m`` and ``seen_within_m``), robot width, target exclusion and
+        missing-stripe rule are replaced by the policy's (the same map, robot and reading of
+        the stripe as Table 1), its DWA's period and ``d_s`` by ``rate_hz`` and the policy's,
+        as for ``dwa-local``, and its DWA's ``robot_radius_m`` by ``dwa.robot_radius_m`` (one
+        footprint for both DWAs).
     wheel_slip : float
         Relative standard deviation of each wheel's true speed about the command (odometry drift).
     reach_tolerance_m : float
