@@ -15,6 +15,7 @@ skipped (``reconstruct``, ``navigate``: the outputs are written); 130 interrupte
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 import logging
 import sys
@@ -41,11 +42,26 @@ _log = logging.getLogger(__name__)
 
 
 class Command(TyperCommand):
-    """A command whose ``--help`` shows no value placeholder, as its other flags show none."""
+    """A command whose ``--help`` shows no value placeholder, as its other flags show none.
+
+    Its description's paragraphs are reflowed: typer's rich help keeps the docstring's line
+    breaks and then wraps at the terminal's width, which leaves half-empty lines.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.help = _reflow(self.help)
 
     def get_help_option(self, ctx: Any) -> TyperOption | None:  # typer's vendored click Context
         """The ``--help`` option, without typer's ``<bool>`` type column."""
         return _bare(super().get_help_option(ctx))
+
+
+def _reflow(text: str | None) -> str | None:
+    """Each paragraph of a docstring on one line (paragraphs stay apart)."""
+    if text is None:
+        return None
+    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(text).split("\n\n"))
 
 
 class Group(TyperGroup):

@@ -70,7 +70,7 @@ from lasercal.nav.retrace import (
     watch_rocking,
     wedge_points,
 )
-from lasercal.nav.sweep import STOPPED, SweepConfig, sweep_guard
+from lasercal.nav.sweep import SweepConfig, sweep_guard
 from lasercal.nav.table1 import Decision, NavDecision, Table1Config, table1_decision
 from lasercal.sensing.localmap import FrameMap, Obstacle
 
@@ -269,14 +269,14 @@ def decide(
     decision, detour_state = _avoid(raw, state.detour, goal, pose, pts, memory, config, planned)
     decision = side_guard(decision, pts[unseen], robot_width_m=config.robot_width_m,
                           config=config.detour)
-    decision, held = sweep_guard(decision, pts, state.sweep_turn,
-                                 robot_width_m=config.robot_width_m,
-                                 robot_length_m=config.robot_length_m, config=config.sweep)
+    decision, held, stopped = sweep_guard(decision, pts, state.sweep_turn,
+                                          robot_width_m=config.robot_width_m,
+                                          robot_length_m=config.robot_length_m,
+                                          config=config.sweep)
     trail, wedged = watch_rocking(state.retrace, pose, started=held != 0 and not state.sweep_turn,
-                                  stopped=decision.reason.endswith(STOPPED),
-                                  config=config.retrace)
+                                  stopped=stopped, config=config.retrace)
     state = replace(state, detour=detour_state, blind_frames=0, sweep_turn=held, retrace=trail)
-    if wedged and config.robot_length_m is not None:
+    if wedged:  # only the sweep guard's turns and stops wedge: a robot of known length
         return _wedged(state, pose, config)
     return decision, state
 
@@ -284,7 +284,7 @@ def decide(
 def _wedged(state: PolicyState, pose: NDArray[np.float64], config: PolicyConfig
             ) -> tuple[NavDecision, PolicyState]:
     """Remember where the robot is wedged, and take the first step of the retrace."""
-    assert config.robot_length_m is not None, "only the sweep guard wedges, with a length"
+    assert config.robot_length_m is not None, "the sweep guard acts only with a length"
     mark = wedge_points(pose, robot_width_m=config.robot_width_m,
                         robot_length_m=config.robot_length_m, config=config.retrace)
     state = replace(state, memory=remember(state.memory, mark), sweep_turn=0.0)

@@ -17,6 +17,7 @@ Without a length the robot is taken as round (it sweeps nothing) and the guard d
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,9 +25,7 @@ from numpy.typing import NDArray
 from lasercal.errors import ConfigError, require_positive
 from lasercal.nav.table1 import Decision, NavDecision
 
-__all__ = ["STOPPED", "SweepConfig", "sweep_blocked", "sweep_guard"]
-
-STOPPED = "; every turn strikes a point: stop"  # the end of the reason when the guard stops
+__all__ = ["Guarded", "SweepConfig", "sweep_blocked", "sweep_guard"]
 
 
 @dataclass(frozen=True)
@@ -108,9 +107,27 @@ def _turn_sign(decision: NavDecision) -> float:
     return 0.0
 
 
+class Guarded(NamedTuple):
+    """What :func:`sweep_guard` made of a decision.
+
+    Parameters
+    ----------
+    decision : NavDecision
+    held : float
+        The turn the guard imposes (+1 left, -1 right, 0 none): pass it to the next frame's
+        call.
+    stopped : bool
+        Every turn strikes a point and the way ahead is not clear: the guard stops the robot.
+    """
+
+    decision: NavDecision
+    held: float
+    stopped: bool = False
+
+
 def sweep_guard(decision: NavDecision, pts: NDArray[np.float64], held: float = 0.0, *,
                 robot_width_m: float, robot_length_m: float | None,
-                config: SweepConfig = SweepConfig()) -> tuple[NavDecision, float]:
+                config: SweepConfig = SweepConfig()) -> Guarded:
     """The decision, or the other turn, straight on, or a stop when its turn strikes a point.
 
     Parameters
@@ -129,13 +146,11 @@ def sweep_guard(decision: NavDecision, pts: NDArray[np.float64], held: float = 0
 
     Returns
     -------
-    decision : NavDecision
-    held : float
-        To pass to the next frame's call.
+    Guarded
     """
     sign = _turn_sign(decision)
     if robot_length_m is None or sign == 0.0:
-        return decision, 0.0
+        return Guarded(decision, 0.0)
     length = robot_length_m
 
     def blocked(turn: float) -> bool:
@@ -144,23 +159,24 @@ def sweep_guard(decision: NavDecision, pts: NDArray[np.float64], held: float = 0
 
     turning = decision.kind in (Decision.TURN_LEFT, Decision.TURN_RIGHT)
     if turning and held == -sign and not blocked(held):
-        return _turned(decision, held, "; still the other way in place"), held
+        return Guarded(_turned(decision, held, "; still the other way in place"), held)
     if not blocked(sign):
-        return decision, 0.0
+        return Guarded(decision, 0.0)
     if turning and not blocked(-sign):
-        return _turned(decision, -sign, "; a corner would strike a point: the other way in "
-                       "place"), -sign
+        return Guarded(_turned(decision, -sign, "; a corner would strike a point: the other "
+                               "way in place"), -sign)
     half = robot_width_m / 2 + config.margin_m
     ahead = (pts[:, 0] > 0) & (pts[:, 0] < robot_length_m / 2 + config.ahead_m) & (
         np.abs(pts[:, 1]) < half)
     free = not bool(np.any(ahead))
-    return NavDecision(Decision.KEEP_HEADING,
-                       decision.reason + ("; a corner would strike a point: straight on" if free
-                                          else STOPPED),
-                       d_l_bar=decision.d_l_bar, d_r_bar=decision.d_r_bar, sides=decision.sides,
-                       any_cut=decision.any_cut, heading_error=0.0,
-                       forward_scale=(1.0 if turning else decision.forward_scale) if free
-                       else 0.0, detour=decision.detour), 0.0
+    why = ("; a corner would strike a point: straight on" if free
+           else "; every turn strikes a point: stop")
+    straight = NavDecision(Decision.KEEP_HEADING, decision.reason + why,
+                           d_l_bar=decision.d_l_bar, d_r_bar=decision.d_r_bar,
+                           sides=decision.sides, any_cut=decision.any_cut, heading_error=0.0,
+                           forward_scale=(1.0 if turning else decision.forward_scale) if free
+                           else 0.0, detour=decision.detour)
+    return Guarded(straight, 0.0, stopped=not free)
 
 
 def _turned(decision: NavDecision, sign: float, why: str) -> NavDecision:

@@ -1,3 +1,4 @@
+import os
 import subprocess
 import sys
 
@@ -23,3 +24,11 @@ def test_bare_command_and_version_exit_0():
     assert res.returncode == 0 and "Usage" in res.stdout
     res = _run("--version")
     assert res.returncode == 0 and res.stdout.startswith("lasercal ")
+
+
+def test_help_paragraphs_wrap_at_the_terminal_not_at_the_docstring():
+    # the docstring breaks "per planner" / "with 95 % Wilson intervals" across two lines
+    res = subprocess.run([*LASERCAL, "evaluate", "--help"], capture_output=True, text=True,
+                         timeout=60, env={**os.environ, "COLUMNS": "200"})
+    assert res.returncode == 0
+    assert any("per planner with 95 % Wilson intervals" in line for line in res.stdout.splitlines())

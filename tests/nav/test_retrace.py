@@ -202,3 +202,12 @@ def test_wedged_in_a_dead_end_the_robot_backs_out_the_way_it_came_and_goes_round
     gaps = np.hypot(*(res.poses[first + 1, None, :2] - way_in[None]).transpose(2, 0, 1))
     assert gaps.min(axis=1).max() < 0.011     # within a frame's step of a pose on the way in
     assert res.poses[first[-1] + 1, 0] < res.poses[first[0], 0] - 0.5   # backed out 0.6 m
+
+
+def test_a_round_robot_is_never_wedged():
+    # without a length the sweep guard neither turns nor stops the robot, so nothing counts
+    # toward a wedge: the robot meets the pocket's posts as Table 1 alone would
+    world = _pocket()
+    cfg = for_robot(SimConfig(sensor="truth", time_limit_s=15, frame_scale=0.5), world.robot)
+    res = simulate(world, config=replace(cfg, policy=replace(cfg.policy, robot_length_m=None)))
+    assert "retrace" not in res.decisions and len(res.decisions) > 30

@@ -39,36 +39,39 @@ def _turn(kind, forward=0.0):
 
 def test_a_blocked_turn_goes_the_other_way_and_keeps_going_that_way():
     cfg = SweepConfig(rotation_rad=0.1)          # the rear corner strikes after 0.08 rad
-    d, held = sweep_guard(_turn(Decision.TURN_RIGHT), LEFT_REAR, **SIZE, config=cfg)
+    d, held, stopped = sweep_guard(_turn(Decision.TURN_RIGHT), LEFT_REAR, **SIZE, config=cfg)
     assert d.kind is Decision.TURN_LEFT and d.forward_scale == 0.0 and held == 1.0
+    assert not stopped
     assert "the other way" in d.reason
     # 0.06 rad of left turn later the right turn asked for again is clear within 0.1 rad: the
     # guard keeps turning left rather than turn back
     a = 0.06
     moved = LEFT_REAR @ np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
     assert not sweep_blocked(moved, -1.0, **SIZE, config=cfg)
-    d, held = sweep_guard(_turn(Decision.TURN_RIGHT), moved, held, **SIZE, config=cfg)
+    d, held, _ = sweep_guard(_turn(Decision.TURN_RIGHT), moved, held, **SIZE, config=cfg)
     assert d.kind is Decision.TURN_LEFT and held == 1.0 and "still the other way" in d.reason
     # once the decision asks for the turn being made, the guard lets go
-    d, held = sweep_guard(_turn(Decision.TURN_LEFT), moved, held, **SIZE, config=cfg)
+    d, held, _ = sweep_guard(_turn(Decision.TURN_LEFT), moved, held, **SIZE, config=cfg)
     assert d.kind is Decision.TURN_LEFT and held == 0.0 and d.reason == "Table 1"
     # without the held turn it would turn back
-    d, _ = sweep_guard(_turn(Decision.TURN_RIGHT), moved, 0.0, **SIZE, config=cfg)
+    d, *_ = sweep_guard(_turn(Decision.TURN_RIGHT), moved, 0.0, **SIZE, config=cfg)
     assert d.kind is Decision.TURN_RIGHT
 
 
 def test_both_turns_blocked_drive_straight_on_or_stop():
     boxed = np.vstack([LEFT_REAR, LEFT_FRONT])
-    d, held = sweep_guard(_turn(Decision.TURN_RIGHT), boxed, **SIZE)
+    d, held, stopped = sweep_guard(_turn(Decision.TURN_RIGHT), boxed, **SIZE)
     assert d.kind is Decision.KEEP_HEADING and d.heading_error == 0.0 and d.forward_scale == 1.0
-    assert held == 0.0 and "straight on" in d.reason
-    d, _ = sweep_guard(_turn(Decision.TURN_RIGHT), np.vstack([boxed, [[0.4, 0.0]]]), **SIZE)
+    assert held == 0.0 and "straight on" in d.reason and not stopped
+    d, _, stopped = sweep_guard(_turn(Decision.TURN_RIGHT), np.vstack([boxed, [[0.4, 0.0]]]),
+                                **SIZE)
     assert d.kind is Decision.KEEP_HEADING and d.forward_scale == 0.0 and "stop" in d.reason
+    assert stopped
 
 
 def test_steering_into_a_sweep_drives_straight():
     steer = NavDecision(Decision.KEEP_HEADING, "detour", heading_error=-0.4, forward_scale=1.0)
-    d, _ = sweep_guard(steer, LEFT_REAR, **SIZE)
+    d, *_ = sweep_guard(steer, LEFT_REAR, **SIZE)
     assert d.heading_error == 0.0 and d.forward_scale == 1.0
     assert sweep_guard(replace(steer, heading_error=0.4), LEFT_REAR, **SIZE)[0].heading_error \
         == 0.4
@@ -76,9 +79,10 @@ def test_steering_into_a_sweep_drives_straight():
 
 def test_a_round_robot_and_a_straight_decision_are_left_alone():
     right = _turn(Decision.TURN_RIGHT)
-    assert sweep_guard(right, LEFT_REAR, robot_width_m=W, robot_length_m=None) == (right, 0.0)
+    guarded = sweep_guard(right, LEFT_REAR, robot_width_m=W, robot_length_m=None)
+    assert guarded == (right, 0.0, False)
     straight = NavDecision(Decision.KEEP_HEADING, "clear", heading_error=0.0)
-    assert sweep_guard(straight, LEFT_REAR, **SIZE) == (straight, 0.0)
+    assert sweep_guard(straight, LEFT_REAR, **SIZE) == (straight, 0.0, False)
     with pytest.raises(ConfigError, match="rotation_rad"):
         SweepConfig(rotation_rad=0.0)
 
