@@ -1,15 +1,15 @@
-"""``lasercal world import``: a Gazebo SDF world as a lasercal world file."""
+"""``lasercal world``: Gazebo SDF worlds as lasercal world files; seeded benchmark worlds."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import typer
 
 from lasercal.cli._common import Command, Group, handle_errors
-from lasercal.cli._options import JsonOption, QuietOption
+from lasercal.cli._options import ForceOption, JsonOption, QuietOption
 from lasercal.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 __all__ = ["world_app"]
 
 world_app = typer.Typer(name="world", no_args_is_help=True, cls=Group,
-                        help="World files: import Gazebo worlds.")
+                        help="World files: import Gazebo worlds, generate benchmark worlds.")
 
 
 def import_world(
@@ -93,6 +93,54 @@ def import_world(
 
 
 world_app.command("import", cls=Command)(handle_errors(import_world))
+
+
+def generate_worlds(
+    out: Annotated[Path, typer.Argument(help="Output folder of world YAML files.")],
+    kind: Annotated[Literal["barn-like", "random"], typer.Option(
+        help="barn-like: BARN's corridor and a field of posts grown by a cellular automaton, "
+        "a Jackal, 10 m to the goal; random: bench_nav.py's random worlds (cylinders, boxes, "
+        "walls).")] = "barn-like",
+    count: Annotated[int, typer.Option(min=1, max=1000, help="Worlds to write.")] = 50,
+    seed: Annotated[int, typer.Option(
+        min=0, help="World k is generated from seed 1000 * SEED + k, as bench_nav.py's random "
+        "worlds.")] = 0,
+    force: ForceOption = False,
+    quiet: QuietOption = False,
+    json_out: JsonOption = False,
+) -> None:
+    """Write seeded benchmark worlds, world_000.yaml and on, for lasercal evaluate.
+
+    The same kind, count and seed write the same worlds. barn-like worlds carry a reference
+    path, for BARN's metric; run them as BARN's: --time-limit 100 --success-radius 1.
+
+    Example: lasercal world generate barn_like/ --count 50 --seed 1
+    """
+    from lasercal.cli._common import console, emit_json, progress
+    from lasercal.io.atomic import atomic_write_text
+    from lasercal.io.outdir import output_folder
+    from lasercal.io.worldfile import dump_world
+    from lasercal.sim.random_worlds import barn_like_world, random_world
+
+    make = barn_like_world if kind == "barn-like" else random_world
+    seeds = [1000 * seed + k for k in range(count)]
+    with output_folder(out, command="world generate", force=force) as tmp:
+        for k, s in enumerate(progress(seeds, total=count, label=f"{kind} worlds",
+                                       quiet=quiet or json_out)):
+            header = (f"# lasercal world generate --kind {kind} --seed {seed}: world {k}, "
+                      f"seed {s}\n")
+            atomic_write_text(tmp / f"world_{k:03d}.yaml", header + dump_world(make(s)))
+    summary = {"out": str(out), "kind": kind, "count": count, "seed": seed,
+               "seeds": [seeds[0], seeds[-1]]}
+    if json_out:
+        emit_json(summary)
+    elif not quiet:
+        console.print(f"wrote {count} {kind} worlds to {out} (world_000.yaml .. "
+                      f"world_{count - 1:03d}.yaml, seeds {seeds[0]}-{seeds[-1]})",
+                      soft_wrap=True)
+
+
+world_app.command("generate", cls=Command)(handle_errors(generate_worlds))
 
 
 def _numbers(text: str, size: int, option: str) -> tuple[float, ...]:

@@ -1,4 +1,4 @@
-"""``lasercal world import`` through the CLI: a world file written, options checked."""
+"""``lasercal world import`` and ``generate`` through the CLI: files written, options checked."""
 
 import json
 
@@ -93,3 +93,28 @@ def test_barn_world_with_its_reference_path(tmp_path):
     world = load_world(out)
     assert len(world.cylinders) == 187 and len(world.reference_path) == 34
     assert world.reference_path[-1] == (-1.275, 9.425)
+
+
+def test_generate_writes_seeded_worlds_the_library_makes(tmp_path):
+    from lasercal.sim.random_worlds import barn_like_world, random_world
+
+    out = tmp_path / "barn"
+    res = runner.invoke(app, ["world", "generate", str(out), "--count", "3", "--seed", "2",
+                              "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["seeds"] == [2000, 2002]
+    files = sorted(out.glob("*.yaml"))
+    assert [f.name for f in files] == ["world_000.yaml", "world_001.yaml", "world_002.yaml"]
+    world = load_world(files[2])
+    assert world == barn_like_world(2002) and len(world.reference_path) > 10
+    res = runner.invoke(app, ["world", "generate", str(tmp_path / "rnd"), "--kind", "random",
+                              "--count", "1", "-q"])
+    assert res.exit_code == 0 and res.stdout == ""
+    assert load_world(tmp_path / "rnd" / "world_000.yaml") == random_world(0)
+
+
+def test_generate_refuses_a_folder_it_did_not_write(tmp_path):
+    (tmp_path / "mine.txt").write_text("keep me")
+    res = runner.invoke(app, ["world", "generate", str(tmp_path), "--count", "1"])
+    assert res.exit_code == 2 and (tmp_path / "mine.txt").read_text() == "keep me"
+    assert not (tmp_path / "world_000.yaml").exists()
