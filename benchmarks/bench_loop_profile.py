@@ -30,12 +30,19 @@ the same runs on that code in a subprocess and prints its figures, the speed-up,
 the issue's targets are met: through the image pipeline at least 10 times faster than real
 time at 30 Hz in the BARN worlds (3.33 ms a frame), on the exact ray cast at least 100 times
 (0.33 ms a frame).
+
+``--floor`` runs each run a second time with its sensor's costliest stage made free: the
+render's views (pipeline) or the ray casts' results (truth) of the first run are played back,
+so the same trajectory (checked) costs only the rest of the loop. That floor is what a frame
+would cost if that stage took no time at all, for instance compiled: a target below it cannot
+be met by speeding up that stage alone.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import hashlib
 import json
 import os
 import subprocess
@@ -77,6 +84,36 @@ TOTALS: dict[str, float] = defaultdict(float)
 _ACTIVE: list[str] = []
 
 
+class Tape:
+    """The results of the taped calls of one run, recorded and then played back in order."""
+
+    def __init__(self):
+        self.mode, self.results, self.next = None, [], 0
+
+    def start(self, mode):
+        """``"record"`` (a fresh tape), ``"replay"`` (from its start) or None (pass through)."""
+        if mode == "record":
+            self.results = []
+        self.mode, self.next = mode, 0
+
+
+TAPE = Tape()
+
+
+def taped(fn):
+    """``fn`` whose results :data:`TAPE` records, or plays back instead of calling it."""
+    @functools.wraps(fn)
+    def run(*args, **kwargs):
+        if TAPE.mode == "replay":
+            TAPE.next += 1
+            return TAPE.results[TAPE.next - 1]
+        out = fn(*args, **kwargs)
+        if TAPE.mode == "record":
+            TAPE.results.append(out)
+        return out
+    return run
+
+
 def timed(stage, fn):
     """``fn`` whose CPU time is added to ``stage`` (less the time of timed calls inside it)."""
     @functools.wraps(fn)
@@ -98,12 +135,12 @@ def timed(stage, fn):
 
 def instrument():
     """Wrap what the loop calls, where it looks the names up (whichever the code has)."""
-    render.Renderer.world_view = timed("render", render.Renderer.world_view)
+    render.Renderer.world_view = timed("render", taped(render.Renderer.world_view))
     FramePipeline.__call__ = timed("pipeline", FramePipeline.__call__)
     LocalMapper.__call__ = timed("local map", LocalMapper.__call__)
     sensors.detect_target = timed("target", sensors.detect_target)
     if hasattr(render, "RayCaster"):
-        render.RayCaster.__call__ = timed("ray cast", render.RayCaster.__call__)
+        render.RayCaster.__call__ = timed("ray cast", taped(render.RayCaster.__call__))
     if hasattr(sensors, "cast_rays"):  # the code before RayCaster
         sensors.cast_rays = timed("ray cast", sensors.cast_rays)
     for name in ("decide", "wheel_command", "dwa_planner_step", "dwa_command"):
@@ -158,7 +195,7 @@ def profile(world, planner, sensor, time_limit):
     per = {s: 1e3 * TOTALS.get(s, 0.0) / n for s in STAGES}
     per["other"] = 1e3 * cpu / n - sum(per.values())
     return {"stages": per, "frames": n, "cpu_ms": 1e3 * cpu / n, "wall_ms": 1e3 * wall / n,
-            "outcome": res.outcome}
+            "outcome": res.outcome, "poses": hashlib.sha1(res.poses.tobytes()).hexdigest()}
 
 
 def run_all(args):
@@ -169,7 +206,16 @@ def run_all(args):
     for wname, world in load_worlds(args.worlds.split(",")).items():
         for sensor in args.sensors.split(","):
             for planner in args.planners.split(","):
+                TAPE.start("record" if args.floor else None)
                 r = profile(world, planner, sensor, args.time_limit)
+                if args.floor:
+                    TAPE.start("replay")
+                    f = profile(world, planner, sensor, args.time_limit)
+                    TAPE.start(None)
+                    if f["poses"] != r["poses"]:
+                        sys.exit(f"{wname} {sensor} {planner}: the played-back run drove "
+                                 "another trajectory")
+                    r["floor_ms"] = f["cpu_ms"]
                 rows.append({"world": wname, "cylinders": len(world.cylinders),
                              "sensor": sensor, "planner": planner, **r})
                 if not args.json:
@@ -191,6 +237,19 @@ def print_row(r):
           f"{r['frames']:6d} " + " ".join(f"{r['stages'][c]:9.2f}" for c in cols)
           + f" {r['cpu_ms']:7.2f} {1e3 / RATE_HZ / r['cpu_ms']:6.1f} {r['wall_ms']:7.2f}  "
           f"{r['outcome']}", flush=True)
+
+
+def print_floors(rows):
+    """Each run's frame, its floor (its costliest sensor stage free) and the target."""
+    print("\nfloor: CPU ms per frame with the render (pipeline) or the ray cast (truth) free")
+    for r in rows:
+        t = TARGET_MS[r["sensor"]]
+        stage = "render" if r["sensor"] == "pipeline" else "ray cast"
+        verdict = ("" if not r["world"].startswith("barn") else
+                   f"  target {t:.2f} ms: "
+                   + ("within reach" if r["floor_ms"] <= t else f"out of reach by {stage} alone"))
+        print(f"{r['world']:8s} {r['sensor']:8s} {r['planner']:7s} {r['cpu_ms']:7.2f} -> "
+              f"{r['floor_ms']:6.2f} ({1e3 / RATE_HZ / r['floor_ms']:5.1f}x){verdict}")
 
 
 def run_before(rev, args):
@@ -247,6 +306,8 @@ def main():
     ap.add_argument("--quick", action="store_true", help="Fig. 11 and BARN 35, 3 s each")
     ap.add_argument("--before", metavar="REV_OR_DIR",
                     help="also run the code of a git revision or a folder, and compare")
+    ap.add_argument("--floor", action="store_true",
+                    help="also each run's frame with its render or ray cast free (played back)")
     ap.add_argument("--json", type=Path, help="write the runs as JSON (no table)")
     args = ap.parse_args()
     if args.worlds is None:
@@ -261,6 +322,8 @@ def main():
     if args.json:
         args.json.write_text(json.dumps(after))
         return
+    if args.floor:
+        print_floors(after)
     if before is not None:
         print_header(f"before ({args.before})", args.time_limit)
         for r in before:

@@ -117,19 +117,19 @@ def generate_worlds(
     Example: lasercal world generate barn_like/ --count 50 --seed 1
     """
     from lasercal.cli._common import console, emit_json, progress
-    from lasercal.io.atomic import atomic_write_text
     from lasercal.io.outdir import output_folder
     from lasercal.io.worldfile import dump_world
     from lasercal.sim.random_worlds import barn_like_world, random_world
 
     make = barn_like_world if kind == "barn-like" else random_world
     seeds = [1000 * seed + k for k in range(count)]
+    # the folder is moved into place whole once every file is written, or not at all
     with output_folder(out, command="world generate", force=force) as tmp:
         for k, s in enumerate(progress(seeds, total=count, label=f"{kind} worlds",
                                        quiet=quiet or json_out)):
             header = (f"# lasercal world generate --kind {kind} --seed {seed}: world {k}, "
                       f"seed {s}\n")
-            atomic_write_text(tmp / f"world_{k:03d}.yaml", header + dump_world(make(s)))
+            (tmp / f"world_{k:03d}.yaml").write_text(header + dump_world(make(s)))
     summary = {"out": str(out), "kind": kind, "count": count, "seed": seed,
                "seeds": [seeds[0], seeds[-1]]}
     if json_out:
