@@ -31,8 +31,7 @@ from lasercal.frames import robot_to_world_xy, world_to_robot_xy, wrap_angle
 from lasercal.sensing.localmap import FrameMap
 
 __all__ = ["MemoryConfig", "MemoryState", "goal_bearing", "goal_odom", "points_in_robot",
-           "remember",
-           "target_in_robot", "update_memory"]
+           "remember", "target_in_robot", "update_memory"]
 
 _PACK = 2**31  # cell indices below this pack into one int64 (_first_per_cell)
 

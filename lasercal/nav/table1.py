@@ -37,7 +37,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lasercal.errors import ConfigError
+from lasercal.errors import require_positive
 
 __all__ = ["Decision", "NavDecision", "Table1Config", "table1_decision"]
 
@@ -85,9 +85,7 @@ class Table1Config:
     gap_lookahead_m: float = 0.4
 
     def __post_init__(self) -> None:
-        if not self.safe_distance_m > 0:
-            raise ConfigError(f"Table1Config.safe_distance_m: expected > 0, got "
-                              f"{self.safe_distance_m}")
+        require_positive(self, "safe_distance_m")
 
 
 @dataclass(frozen=True)
