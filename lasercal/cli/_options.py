@@ -30,12 +30,11 @@ if TYPE_CHECKING:
 
 __all__ = ["SKIPPED_EXIT_CODE", "CameraInfoOption", "ColorOption", "CropOption", "DeviceOption",
            "EveryOption", "ForceOption", "FrameSelection", "FrameStream", "JsonOption",
-           "MaxMegapixelsOption", "OrientationOption", "PresetOption", "QuietOption",
-           "StartOption", "StopOption", "StrictOption", "TopicOption", "TwinModeOption",
-           "TwinOffOption", "TwinOnOption", "TwinTopicOption", "TwinsOption", "bag_input",
-           "bag_poses", "check_bag_camera", "check_strict", "frame_inputs", "image_limits",
-           "recorded_poses", "refuse_no_frame", "require_inputs",
-           "twin_suffixes"]
+           "LaserFanOption", "MaxMegapixelsOption", "OrientationOption", "PresetOption",
+           "QuietOption", "StartOption", "StopOption", "StrictOption", "TopicOption",
+           "TwinModeOption", "TwinOffOption", "TwinOnOption", "TwinTopicOption", "TwinsOption",
+           "bag_input", "bag_poses", "check_bag_camera", "check_strict", "frame_inputs",
+           "image_limits", "recorded_poses", "refuse_no_frame", "require_inputs", "twin_suffixes"]
 
 #: Exit code of a ``--strict`` run that skipped frames (its outputs are written all the same).
 SKIPPED_EXIT_CODE = 3
@@ -66,6 +65,9 @@ TwinsOption = Annotated[bool, typer.Option(
 QuietOption = Annotated[bool, typer.Option(
     "--quiet", "-q", metavar="", help="Print nothing but errors.")]
 JsonOption = Annotated[bool, typer.Option("--json", metavar="", help="Print the summary as JSON.")]
+LaserFanOption = Annotated[float, typer.Option(
+    min=1.0, max=359.0, help="Full fan angle of the simulated laser sheet, degrees: a camera "
+    "wider than the fan sees the stripe only within it.")]
 ForceOption = Annotated[bool, typer.Option(
     "--force", metavar="", help="Replace the output folder even if lasercal did not write it "
     "(it is not empty and has no .lasercal-run.json).")]

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from lasercal.cli._options import JsonOption, QuietOption
+from lasercal.cli._options import JsonOption, LaserFanOption, QuietOption
 
 if TYPE_CHECKING:
     from lasercal.sim.evaluate import EvalWorld
@@ -38,6 +38,7 @@ def evaluate(
         "--calib", exists=True, dir_okay=False,
         help="Rig file for every world. Default: each world's 'rig', else the built-in paper "
         "rig.")] = None,
+    laser_fan: LaserFanOption = 70.0,
     scheduler: Annotated[str | None, typer.Option(
         help="Dask scheduler address (tcp://HOST:8786). Default: a local cluster.")] = None,
     workers: Annotated[int | None, typer.Option(
@@ -66,11 +67,13 @@ def evaluate(
     if sensor not in ("pipeline", "truth"):
         raise ConfigError(f"--sensor: expected pipeline or truth, got {sensor!r}")
     configs = planner_configs([p.strip() for p in planner.split(",") if p.strip()],
-                              time_limit_s=time_limit, frame_scale=frame_scale)
+                              time_limit_s=time_limit, frame_scale=frame_scale,
+                              laser_fan_deg=laser_fan)
     scenes, digests = _load_worlds(worlds, calib)
     runs = plan_runs(scenes, configs, range(seeds), sensor)
     settings = {"format_version": 1, "time_limit_s": time_limit, "frame_scale": frame_scale,
-                "success_radius_m": success_radius, "worlds": digests}
+                "laser_fan_deg": laser_fan, "success_radius_m": success_radius,
+                "worlds": digests}
     done = {r.run: r for r in open_evaluation(out, settings)}
     todo = [r for r in runs if r not in done]
     if not quiet and not json_out:

@@ -7,7 +7,7 @@ from typing import Annotated, Any, cast
 
 import typer
 
-from lasercal.cli._options import ForceOption, JsonOption, QuietOption
+from lasercal.cli._options import ForceOption, JsonOption, LaserFanOption, QuietOption
 
 __all__ = ["simulate"]
 
@@ -33,6 +33,7 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Seed of render noise and wheel slip.")] = 0,
     slip: Annotated[float, typer.Option(
         min=0.0, max=1.0, help="Relative wheel-speed noise.")] = 0.0,
+    laser_fan: LaserFanOption = 70.0,
     frames: Annotated[bool, typer.Option(
         "--frames", metavar="",
         help="Also save rendered frames (frames/*.png) and frames.mp4.")] = False,
@@ -68,7 +69,7 @@ def simulate(
     # SimConfig checks planner and sensor against its Literal choices
     config = sim.for_robot(sim.SimConfig(
         planner=cast(Any, planner), sensor=cast(Any, sensor), frame_scale=frame_scale,
-        time_limit_s=time_limit, rng=seed, wheel_slip=slip,
+        time_limit_s=time_limit, rng=seed, wheel_slip=slip, laser_fan_deg=laser_fan,
         keep_frames=frame_every if frames else 0), scene.robot)
     with output_folder(out, command="simulate", force=force) as tmp:
         result = sim.simulate(scene, rig, config=config)

@@ -109,10 +109,12 @@ def generate_worlds(
     quiet: QuietOption = False,
     json_out: JsonOption = False,
 ) -> None:
-    """Write seeded benchmark worlds, world_000.yaml and on, for lasercal evaluate.
+    """Write seeded benchmark worlds for lasercal evaluate, each named by its own seed.
 
-    The same kind, count and seed write the same worlds. barn-like worlds carry a reference
-    path, for BARN's metric; run them as BARN's: --time-limit 100 --success-radius 1.
+    World k of --seed S is world_{1000 S + k}.yaml (world_1000.yaml .. for --seed 1), so the
+    folders of several seeds can be evaluated together. The same kind, count and seed write
+    the same worlds. barn-like worlds carry a reference path, for BARN's metric; run them as
+    BARN's: --time-limit 100 --success-radius 1.
 
     Example: lasercal world generate barn_like/ --count 50 --seed 1
     """
@@ -129,15 +131,18 @@ def generate_worlds(
                                        quiet=quiet or json_out)):
             header = (f"# lasercal world generate --kind {kind} --seed {seed}: world {k}, "
                       f"seed {s}\n")
-            (tmp / f"world_{k:03d}.yaml").write_text(header + dump_world(make(s)))
+            (tmp / _world_name(s)).write_text(header + dump_world(make(s)))
     summary = {"out": str(out), "kind": kind, "count": count, "seed": seed,
                "seeds": [seeds[0], seeds[-1]]}
     if json_out:
         emit_json(summary)
     elif not quiet:
-        console.print(f"wrote {count} {kind} worlds to {out} (world_000.yaml .. "
-                      f"world_{count - 1:03d}.yaml, seeds {seeds[0]}-{seeds[-1]})",
-                      soft_wrap=True)
+        console.print(f"wrote {count} {kind} worlds to {out} ({_world_name(seeds[0])} .. "
+                      f"{_world_name(seeds[-1])})", soft_wrap=True)
+
+
+def _world_name(seed: int) -> str:
+    return f"world_{seed:04d}.yaml"
 
 
 world_app.command("generate", cls=Command)(handle_errors(generate_worlds))

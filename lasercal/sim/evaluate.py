@@ -153,14 +153,15 @@ class PlannerSummary:
 
 
 def planner_configs(planners: Iterable[str], *, time_limit_s: float = 60.0,
-                    frame_scale: float = 0.5) -> dict[str, SimConfig]:
+                    frame_scale: float = 0.5, laser_fan_deg: float = 70.0
+                    ) -> dict[str, SimConfig]:
     """A :class:`~lasercal.sim.loop.SimConfig` for each of the loop's planners named.
 
     Parameters
     ----------
     planners : iterable of str
         Names from :data:`lasercal.sim.loop.PLANNERS`.
-    time_limit_s, frame_scale : float
+    time_limit_s, frame_scale, laser_fan_deg : float
         As :class:`~lasercal.sim.loop.SimConfig`.
 
     Returns
@@ -184,7 +185,7 @@ def planner_configs(planners: Iterable[str], *, time_limit_s: float = 60.0,
         raise ConfigError(f"planners: got {', '.join(names) or 'none'}; expected distinct names "
                           f"from {', '.join(PLANNERS)}")
     return {p: SimConfig(planner=cast(Any, p), time_limit_s=time_limit_s,
-                         frame_scale=frame_scale) for p in names}
+                         frame_scale=frame_scale, laser_fan_deg=laser_fan_deg) for p in names}
 
 
 def plan_runs(worlds: Sequence[EvalWorld], planners: Iterable[str], seeds: Iterable[int],

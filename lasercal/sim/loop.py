@@ -89,6 +89,10 @@ class SimConfig:
         0.35-albedo floor undetectable; a navigation laser must return the floor at the free
         range (``docs/paper-errata.md``), and 60 does at 320x240 (318 of 320 columns for the
         default rig).
+    laser_fan_deg : float
+        Full fan angle of the simulated projector's sheet, degrees
+        (:attr:`lasercal.sim.render.config.LaserSpec.fan_deg`): a camera wider than the fan
+        sees the stripe only within it.
     policy, control, drive, dwa, target : configs
         Of the policy, the controllers, the robot, ``dwa-local`` and the marker detector.
     dwa_planner : DWAPlannerConfig
@@ -116,6 +120,7 @@ class SimConfig:
     render: RenderConfig | None = None
     stripe_preset: str = "fast"
     laser_power: float = 60.0
+    laser_fan_deg: float = 70.0
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     drive: DriveSpec = field(default_factory=DriveSpec)
@@ -137,6 +142,9 @@ class SimConfig:
         if not (self.rate_hz > 0 and self.time_limit_s > 0 and 0 < self.frame_scale <= 4):
             raise ConfigError("SimConfig: rate_hz and time_limit_s must be > 0, frame_scale in "
                              "(0, 4]")
+        if not 0 < self.laser_fan_deg < 360:
+            raise ConfigError(f"SimConfig.laser_fan_deg: expected 0..360, got "
+                              f"{self.laser_fan_deg}")
         if self.wheel_slip < 0 or self.keep_frames < 0:
             raise ConfigError("SimConfig: wheel_slip and keep_frames must be >= 0")
 
@@ -438,9 +446,10 @@ def simulate(world: World, rig: Rig | None = None, *, config: SimConfig = SimCon
     rng = np.random.default_rng(config.rng)
     sensor: TruthSensor | PipelineSensor
     if config.sensor == "truth":
-        sensor = TruthSensor(rig, world)
+        sensor = TruthSensor(rig, world, fan_deg=config.laser_fan_deg)
     else:
         sensor = PipelineSensor(rig, world, render=config.render, laser_power=config.laser_power,
+                                laser_fan_deg=config.laser_fan_deg,
                                 stripe_preset=config.stripe_preset, target=config.target)
     return _run(world, sensor, _Planner(config), config, rng)
 

@@ -62,16 +62,19 @@ class TruthSensor:
     rig : Rig
         With a laser plane; the camera decides which lit points are in view.
     world : World
+    fan_deg : float
+        Full fan angle of the sheet, degrees
+        (:attr:`lasercal.sim.render.config.LaserSpec.fan_deg`).
     """
 
-    def __init__(self, rig: Rig, world: World) -> None:
+    def __init__(self, rig: Rig, world: World, *, fan_deg: float = 70.0) -> None:
         from lasercal.sensing.localmap import LocalMapper
         from lasercal.sim.render.config import LaserSpec
 
         assert rig.laser is not None, "simulate() checks the rig has a laser plane"
         self.rig, self.world, cam = rig, world, rig.camera
         self.mapper = LocalMapper(rig)
-        spec = LaserSpec(plane=rig.laser)
+        spec = LaserSpec(plane=rig.laser, fan_deg=fan_deg)
         self.emitter = np.array(spec.origin_cam)
         self.half_fan = np.deg2rad(spec.fan_deg) / 2
         self.central = np.array(spec.direction_cam)
@@ -155,6 +158,8 @@ class PipelineSensor:
         Default: the renderer's fast mode.
     laser_power : float
         The simulated projector's power (:class:`lasercal.sim.render.config.LaserSpec`).
+    laser_fan_deg : float
+        Its full fan angle, degrees.
     stripe_preset : str
         Stripe detector preset.
     target : TargetConfig, optional
@@ -168,7 +173,8 @@ class PipelineSensor:
     """
 
     def __init__(self, rig: Rig, world: World, *, render: RenderConfig | None = None,
-                 laser_power: float, stripe_preset: str = "default",
+                 laser_power: float, laser_fan_deg: float = 70.0,
+                 stripe_preset: str = "default",
                  target: TargetConfig | None = None, rows_only: bool = False) -> None:
         from lasercal.sensing.pipeline import FramePipeline
         from lasercal.sim.render import Renderer
@@ -179,7 +185,7 @@ class PipelineSensor:
         self.renderer = Renderer(rig.camera, config=DEFAULT_RENDER.fast() if render is None
                                  else render)
         assert rig.laser is not None, "simulate() checks the rig has a laser plane"
-        self.laser = LaserSpec(plane=rig.laser, power=laser_power)
+        self.laser = LaserSpec(plane=rig.laser, power=laser_power, fan_deg=laser_fan_deg)
         # as reconstruct; the simulated laser is red (LaserSpec's colour)
         self.pipeline = FramePipeline(rig, preset=stripe_preset, color="red")
         region = self.pipeline.region

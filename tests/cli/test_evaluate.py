@@ -96,6 +96,9 @@ def test_a_rerun_with_other_settings_is_refused(tmp_path, worlds, scheduler):
     res = runner.invoke(app, _args(worlds[:1], out, scheduler, "-q", "--planner", "table1",
                                    "--success-radius", "1"))
     assert res.exit_code == 2 and "success_radius_m = None" in res.stderr
+    res = runner.invoke(app, _args(worlds[:1], out, scheduler, "-q", "--planner", "table1",
+                                   "--laser-fan", "100"))
+    assert res.exit_code == 2 and "laser_fan_deg = 70.0" in res.stderr
 
 
 @pytest.mark.parametrize(("extra", "text"), [

@@ -104,17 +104,17 @@ def test_generate_writes_seeded_worlds_the_library_makes(tmp_path):
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["seeds"] == [2000, 2002]
     files = sorted(out.glob("*.yaml"))
-    assert [f.name for f in files] == ["world_000.yaml", "world_001.yaml", "world_002.yaml"]
+    assert [f.name for f in files] == ["world_2000.yaml", "world_2001.yaml", "world_2002.yaml"]
     world = load_world(files[2])
     assert world == barn_like_world(2002) and len(world.reference_path) > 10
     res = runner.invoke(app, ["world", "generate", str(tmp_path / "rnd"), "--kind", "random",
                               "--count", "1", "-q"])
     assert res.exit_code == 0 and res.stdout == ""
-    assert load_world(tmp_path / "rnd" / "world_000.yaml") == random_world(0)
+    assert load_world(tmp_path / "rnd" / "world_0000.yaml") == random_world(0)
 
 
 def test_generate_refuses_a_folder_it_did_not_write(tmp_path):
     (tmp_path / "mine.txt").write_text("keep me")
     res = runner.invoke(app, ["world", "generate", str(tmp_path), "--count", "1"])
     assert res.exit_code == 2 and (tmp_path / "mine.txt").read_text() == "keep me"
-    assert not (tmp_path / "world_000.yaml").exists()
+    assert not list(tmp_path.glob("world_*.yaml"))
