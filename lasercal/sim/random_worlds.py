@@ -10,6 +10,8 @@ worlds as a study needs.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import convolve
@@ -159,8 +161,7 @@ def barn_like_world(rng: int | np.random.Generator | None, *,
         field = _grow_field(g, float(g.uniform(*fill)), int(g.integers(rounds[0], rounds[1] + 1)))
         world = World(cylinders=_posts(field), target=Target(_BARN_GOAL), robot=robot)
         if passage_radius_m(world) >= min_passage_m:
-            return World(cylinders=world.cylinders, target=world.target, robot=robot,
-                         reference_path=_reference_path(world))
+            return replace(world, reference_path=_reference_path(world))
     raise ConfigError(f"barn_like_world: no field of {max_tries} lets a circle of "
                       f"{min_passage_m} m through (fill {fill}, rounds {rounds})")
 
@@ -190,7 +191,7 @@ def _posts(field: NDArray[np.bool_]) -> tuple[Cylinder, ...]:
 
 def _reference_path(world: World) -> tuple[tuple[float, float], ...]:
     """Waypoints of the shortest route keeping the robot's half-width off the posts."""
-    assert world.target is not None and world.robot.width_m is not None
+    assert world.target is not None
     centres = np.array([c.center for c in world.cylinders])
     start, goal = world.robot.start[:2], world.target.position
     grid = cost_grid(centres, start, goal, robot_radius_m=_POST_R_M + world.robot.width_m / 2,
